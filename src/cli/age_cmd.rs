@@ -266,7 +266,13 @@ fn plot(r: &AgeReport) -> String {
     let ys: Vec<f64> = r
         .points
         .iter()
-        .flat_map(|p| [p.t95_lo_s.unwrap_or(0.0), p.t95_hi_s.unwrap_or(0.0)])
+        .flat_map(|p| {
+            if p.blocked == 0 {
+                [p.t95_lo_s.unwrap_or(0.0), p.t95_hi_s.unwrap_or(0.0)]
+            } else {
+                [p.t95_mean_s.unwrap_or(0.0); 2]
+            }
+        })
         .collect();
     let (x0, x1) = (
         xs.iter().cloned().fold(f64::MAX, f64::min),
@@ -287,17 +293,28 @@ fn plot(r: &AgeReport) -> String {
     for (k, name) in names.iter().enumerate() {
         let pts: Vec<&AgePoint> = r.points.iter().filter(|p| p.series == *name).collect();
         let color = series_color(name, k);
-        let x: Vec<f64> = pts.iter().map(|p| p.elapsed_min).collect();
-        let y: Vec<f64> = pts
+        // the line joins the points whose every run emptied the funnel; a point with a
+        // blocked run is a lower bound only: a hollow marker, no CI
+        let flowing: Vec<&&AgePoint> = pts.iter().filter(|p| p.blocked == 0).collect();
+        let x: Vec<f64> = flowing.iter().map(|p| p.elapsed_min).collect();
+        let y: Vec<f64> = flowing
             .iter()
             .map(|p| p.t95_mean_s.unwrap_or(f64::NAN))
             .collect();
         pl.line(&x, &y, color, 2.0, name.contains("re-mixed"));
         pl.points(&x, &y, color, 3.5, true);
-        for p in &pts {
+        for p in &flowing {
             if let (Some(lo), Some(hi)) = (p.t95_lo_s, p.t95_hi_s) {
                 pl.error_bar(p.elapsed_min, lo, hi, color);
             }
+        }
+        let (bx, by): (Vec<f64>, Vec<f64>) = pts
+            .iter()
+            .filter(|p| p.blocked > 0)
+            .map(|p| (p.elapsed_min, p.t95_mean_s.unwrap_or(f64::NAN)))
+            .unzip();
+        if !bx.is_empty() {
+            pl.points(&bx, &by, color, 4.5, false);
         }
         pl.legend(color, name);
     }
@@ -324,14 +341,25 @@ fn write_report(r: &AgeReport, staged: &StagedDir) -> Result<()> {
     if let (Some(f), Some(l)) = (first, last) {
         let _ = writeln!(
             md,
-            "**{}: t95 goes from {:.3} s at {} min to {:.3} s at {} min ({} seeds, every elapsed time from the same packings).**\n",
+            "**{}: t95 goes from {:.3} s at {} min to {}{:.3} s at {} min ({} seeds, every elapsed time from the same packings).**\n",
             f.series,
             f.t95_mean_s.unwrap_or(f64::NAN),
             f.elapsed_min,
+            if l.blocked > 0 { "at least " } else { "" },
             l.t95_mean_s.unwrap_or(f64::NAN),
             l.elapsed_min,
             r.seeds.len()
         );
+    }
+    for p in r.points.iter().filter(|p| p.blocked > 0) {
+        let _ = writeln!(
+            md,
+            "- {}, {} min: the funnel blocks in {} of {} runs, {:.3} kg retained on average.",
+            p.series, p.elapsed_min, p.blocked, p.runs, p.retained_mass_mean_kg
+        );
+    }
+    if r.points.iter().any(|p| p.blocked > 0) {
+        let _ = writeln!(md);
     }
     let _ = writeln!(md, "Scene hash {}; seeds {:?}. Flocculation (reversible) sets the parallel-bond strength f_e N_f/N_d0; hydration (irreversible) joins N c_h alpha hydrated particles with the particles they touch into clumps; a re-mixing disperses the flocs and releases the particles hydrated so far for good (`docs/model.md`).\n", r.scene_hash, r.seeds);
     let _ = writeln!(md, "![t95 against elapsed time](flow_time.svg)\n");
@@ -339,16 +367,25 @@ fn write_report(r: &AgeReport, staged: &StagedDir) -> Result<()> {
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let f = |x: Option<f64>, d: usize| x.map(|v| format!("{v:.d$}")).unwrap_or_else(|| "–".into());
     for p in &r.points {
+        // with a blocked run the mean is a lower bound and a CI would mean nothing
+        let t95 = if p.blocked == 0 {
+            format!(
+                "{} [{}, {}]",
+                f(p.t95_mean_s, 4),
+                f(p.t95_lo_s, 4),
+                f(p.t95_hi_s, 4)
+            )
+        } else {
+            format!("≥ {} (blocked)", f(p.t95_mean_s, 3))
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} [{}, {}] | {} | {} | {:.4} | {:.4} | {:.3} | {:.0} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.4} | {:.4} | {:.3} | {:.0} | {:.1} |",
             p.series,
             p.elapsed_min,
             p.runs,
             p.blocked,
-            f(p.t95_mean_s, 4),
-            f(p.t95_lo_s, 4),
-            f(p.t95_hi_s, 4),
+            t95,
             f(p.t50_mean_s, 4),
             f(p.flow_rate_mean_kg_s, 4),
             p.retained_mass_mean_kg,
@@ -358,7 +395,7 @@ fn write_report(r: &AgeReport, staged: &StagedDir) -> Result<()> {
             p.mean_cpu_time_s
         );
     }
-    let _ = writeln!(md, "\nA blocked run (nothing passed for `time.stall_time`) never reaches 95%: its t95 is counted as the time it stopped, a lower bound, and its retained mass is in the table.");
+    let _ = writeln!(md, "\nA blocked run (nothing passed for `time.stall_time`) never reaches 95%: its t95 is counted as the time it stopped, so the mean is only a lower bound (shown as ≥, without a CI, and as a hollow marker off the line in the plot); its retained mass is in the table.");
     write_atomic(&staged.file("aging.md"), md.as_bytes())?;
     let html = format!(
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>freshdem aging: {}</title><style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 6px}}</style></head><body><pre style=\"white-space:pre-wrap\">{}</pre>{}</body></html>",
