@@ -218,7 +218,7 @@ fn peer_run(
 
 pub fn bench(a: BenchArgs) -> Result<i32> {
     if let Some(scenes) = &a.effects {
-        return super::bench_effects::bench_effects(scenes);
+        return super::bench_effects::bench_effects(scenes, a.out.as_deref());
     }
     let base = load_scene(&a.scene)?;
     let base_setup = setup_of(&a.scene)?;

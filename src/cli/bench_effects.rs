@@ -5,10 +5,12 @@
 
 use super::run_cmd::setup_of;
 use crate::error::Result;
+use crate::io::atomic::write_atomic;
 use crate::io::packing::PackedParticle;
 use crate::io::results::PhaseCost;
 use crate::run::native::{discharge_from_packing_bodies, fill_and_settle_bodies};
 use crate::run::RunOptions;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The reference scenes benched when none is given.
@@ -51,12 +53,17 @@ fn bench_one(scene: &Path) -> Result<Row> {
         setup.dt
     );
     println!(
-        "settle     {:>8} steps {:>8.2} s wall {:>10.3e} particle-steps/s",
-        settle.steps, settle.wall_time_s, settle.particle_steps_per_s
+        "settle     {:>8} steps {:>8.2} s CPU {:>10.3e} particle-steps per CPU s",
+        settle.steps,
+        settle.cpu_time_s,
+        settle.particle_steps_per_cpu_s()
     );
     println!(
-        "discharge  {:>8} steps {:>8.2} s wall {:>10.3e} particle-steps/s  ({:?})",
-        d.cost.steps, d.cost.wall_time_s, d.cost.particle_steps_per_s, d.outcome
+        "discharge  {:>8} steps {:>8.2} s CPU {:>10.3e} particle-steps per CPU s  ({:?})",
+        d.cost.steps,
+        d.cost.cpu_time_s,
+        d.cost.particle_steps_per_cpu_s(),
+        d.outcome
     );
     Ok(Row {
         name: setup.scene.name.clone(),
@@ -67,7 +74,10 @@ fn bench_one(scene: &Path) -> Result<Row> {
     })
 }
 
-pub fn bench_effects(scenes: &[PathBuf]) -> Result<i32> {
+/// Benches the scenes (the reference ones when none is given) and prints a Markdown table of
+/// particle-steps per CPU second, each relative to the first scene (the zero-age one by
+/// default); with `out`, writes it there too (atomically).
+pub fn bench_effects(scenes: &[PathBuf], out: Option<&Path>) -> Result<i32> {
     let scenes: Vec<PathBuf> = if scenes.is_empty() {
         REFERENCE_SCENES.iter().map(PathBuf::from).collect()
     } else {
@@ -77,22 +87,45 @@ pub fn bench_effects(scenes: &[PathBuf]) -> Result<i32> {
     for s in &scenes {
         rows.push(bench_one(s)?);
     }
-    if rows.len() > 1 {
-        println!();
-        println!(
-            "{:<16} {:>8} {:>16} {:>16}  outcome",
-            "scene", "spheres", "settle p-s/s", "discharge p-s/s"
-        );
-        for r in &rows {
-            println!(
-                "{:<16} {:>8} {:>16.3e} {:>16.3e}  {}",
-                r.name,
-                r.spheres,
-                r.settle.particle_steps_per_s,
-                r.discharge.particle_steps_per_s,
-                r.outcome
-            );
-        }
+    let md = table(&scenes, &rows);
+    println!();
+    print!("{md}");
+    if let Some(p) = out {
+        write_atomic(p, md.as_bytes())?;
     }
     Ok(0)
+}
+
+fn table(scenes: &[PathBuf], rows: &[Row]) -> String {
+    let mut s = String::new();
+    let names: Vec<String> = scenes.iter().map(|p| p.display().to_string()).collect();
+    let _ = writeln!(
+        s,
+        "Measured with `freshdem bench --effects {}`: the whole settle and discharge of each scene, particle-steps per second of the engine thread's CPU time; ratios against the first scene.\n",
+        names.join(" ")
+    );
+    let _ = writeln!(
+        s,
+        "| scene | spheres | settle | discharge | settle ratio | discharge ratio | outcome |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let base = rows.first().map(|r| {
+        (
+            r.settle.particle_steps_per_cpu_s(),
+            r.discharge.particle_steps_per_cpu_s(),
+        )
+    });
+    for r in rows {
+        let (a, b) = (
+            r.settle.particle_steps_per_cpu_s(),
+            r.discharge.particle_steps_per_cpu_s(),
+        );
+        let (ra, rb) = base.map_or((1.0, 1.0), |(a0, b0)| (a / a0, b / b0));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.3e} | {:.3e} | {:.2} | {:.2} | {} |",
+            r.name, r.spheres, a, b, ra, rb, r.outcome
+        );
+    }
+    s
 }
