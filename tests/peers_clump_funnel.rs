@@ -6,8 +6,8 @@
 //! between two equally valid simulations of the same packing (native at dt and at 0.99 dt:
 //! the flow is chaotic, so paired runs drift apart after about 0.2 s by as much as different
 //! fills do on t50, while their early discharge agrees to the particle). A paired difference
-//! must be within 3 times the larger of the two. LIGGGHTS: the multisphere funnel deck is not written (see
-//! `peers::liggghts_bodies`); its single-clump probe is in `peers_clump_drop.rs`.
+//! must be within 3 times the larger of the two.
+//! LIGGGHTS (`fix multisphere`), same packings: `peers_clump_funnel_liggghts.rs` (probe: `peers_clump_drop.rs`).
 //! Runs for real; needs yade.
 
 mod common;

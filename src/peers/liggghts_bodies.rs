@@ -5,60 +5,70 @@
 //! clump packing (`peers_clump_funnel_liggghts`), paired with the native and YADE runs: every
 //! clump of the packing starts where it is natively, at rest, with the outlet open.
 //!
-//! Mapping (each point verified by running LIGGGHTS 3.8.0 here):
+//! Mapping (each point verified by running LIGGGHTS 3.8.0 here; docs/peer_mapping.md):
 //! - template k (0-based): `particletemplate/multisphere ... atom_type k+1 ... nspheres N ntry
 //!   1000000 spheres x1 y1 z1 r1 ... type k+1 mass M inertia_tensor I1 0 0 I2 0 I3 use_volume`,
 //!   the members in the native principal frame (centre of mass at the origin), so the inertia
-//!   tensor is diagonal and the body frame is the native one: mass and inertia are the native
-//!   ones exactly. The multisphere `type` must be unique per template ("multisphere template
-//!   types have to be unique"), and each template gets its own atom type; walls are type T+1.
+//!   tensor is diagonal and the body frame is the native one: the template's mass and inertia
+//!   exactly. The multisphere `type` must be unique per template ("multisphere template types
+//!   have to be unique"), and each template gets its own atom type; walls are type T+1. (A
+//!   native clump formed from a packing is voxelised in its own orientation: in
+//!   `vfunnel_clumps` the native clumps are 0.10 % lighter in total than the templates.)
 //! - body origin: LIGGGHTS still moves the members so that its own Monte Carlo centre of mass
-//!   d of the union (ntry samples) is the body origin, a few µm from the given one (measured:
-//!   (2.3, -0.4, 2.7) µm for the `duo`, (3.5, -0.2, -0.9) µm for the `tetra` of
-//!   `vfunnel_clumps.toml`, about 15 % of a contact overlap in the settled packing). The deck
-//!   measures d itself: one body of each template is inserted at identity below the sink, d is
-//!   read from its first member (`x[id]`), frozen into constants, and every body is then
-//!   inserted at com + q d; its members land within 1e-9 m of the packing. The offset bodies
-//!   are deleted (`delete_atoms region ... compress no`) before the gate opening.
+//!   d of the union (ntry samples) is the body origin, 0.5–4 µm from the given one (measured
+//!   on the `duo` and `tetra` of `vfunnel_clumps.toml`; about 15 % of a contact overlap in the
+//!   settled packing). The deck measures d itself: one body of each template is inserted at
+//!   identity below the sink, d is read from its first member (`x[id]`), frozen into
+//!   constants, and every body is then inserted at com + q d: its members land within 1e-12 m
+//!   of the packing (measured 9.3e-13 m). The offset bodies are deleted (`delete_atoms region
+//!   ... compress no`) before the gate opening; their atom ids map to 0 in the id map.
 //! - insertion: one `fix insert/pack` per clump at a point-like `region sphere` (radius 1e-12,
 //!   `volume_limit` else "Unable to calculate region volume"), `overlapcheck no` (a settled
 //!   packing has contact overlaps), `orientation constant q1 q2 q3 q4` = the quaternion (w, x,
 //!   y, z) body -> world, `omega constant` the world angular velocity, then `run 1` and
 //!   `unfix` (a `run N pre no` right after a new fix or an unfix does no physics in this build:
 //!   every run keeps `pre yes`). Atoms are numbered in insertion order, a body's members in
-//!   template order (checked against the dump), which gives the id map. Funnel: the templates
-//!   carry `fflag off off off tflag off off off`, so the bodies inserted first do not move
-//!   while the others are inserted (no gravity before the last insertion either); `fix_modify
-//!   ms fflag on on on tflag on on on` releases them all at once.
+//!   template order (checked against the dump), which gives the id map. The packing's clump
+//!   groups are recognised as templates by a rigid fit ([`place_clumps`]). Funnel: the
+//!   templates carry `fflag off off off tflag off off off`, so the bodies inserted first do not
+//!   move while the others are inserted (no gravity before the last insertion either);
+//!   `fix_modify ms fflag on on on tflag on on on` releases them all at once.
 //! - member mass: LIGGGHTS gives every member atom the body mass M, and the Hertz damping of a
 //!   member's contact uses that atom mass as effective mass (measured: a duo landing flat at
 //!   0.5 m/s with e = 0.3 rebounds at 0.295 with the body mass, at 0.397 with the share, which
 //!   is LIGGGHTS' rebound of a single sphere at that e). The deck sets each member's mass to
-//!   its share M m_k / sum m_j (`set type/atom ... mass`, allowed by `fix multisphere
-//!   allow_group_and_set yes`), the native and YADE convention: the body's mass, inertia and
-//!   gravity are the body's own (free fall measured at g with the shares), contacts are damped
-//!   as natively, and the exit masses and totals add up to the clump masses. Without this the
-//!   damping of member contacts would be sqrt(M / share) = sqrt(2) (duo) to 2 (tetra) times
-//!   the native one at restitution < 1 (at restitution 1 it does not matter).
+//!   its share M m_k / sum m_j (`set group ... mass`, allowed by `fix multisphere
+//!   allow_group_and_set yes`), the native and YADE convention: the body keeps its own mass,
+//!   inertia and gravity (free fall measured at g with the shares), contacts are damped as
+//!   natively (`peers_clump_drop` at e = 0.3: within 0.5 %, 16–40 % apart with the body
+//!   mass), and the exit masses add up to the template masses. With the body mass the
+//!   damping of member contacts would be sqrt(M / share) = sqrt 2 (duo) to 2 (tetra) times the
+//!   native one; measured on the funnel (3 packings): t50 moves by -0.018..+0.026 s and t90 by
+//!   +0.022..+0.044 s (+5 % of t90, about one between-fill sd). At restitution 1 it does not
+//!   matter.
 //! - the contact law is that of the plain deck (`pair_style gran model hertz tangential
 //!   history limitForce on`, same wall fix); `fix ms all multisphere` integrates the bodies
 //!   instead of `nve/sphere`; free spheres alongside clumps are refused (Unsupported): they
 //!   would need `nve/sphere` on a group without the members.
-//! - exits: no `delete_atoms` on the sink (a body is deleted as soon as any member is, so its
-//!   other members would never be counted); `fix massflow/mesh ... count once` records every
-//!   member atom when its own centre crosses the sink, and the bodies fall on until they leave
-//!   the box 50 mm lower (lost atoms ignored). The (t, count, mass) series is N0 -
-//!   count(all,above) and m0 - mass(all,above) (member shares). What differs: natively and in
-//!   YADE a clump leaves, all members at once, when its centre of mass crosses the sink; here
-//!   each member leaves at its own crossing, up to 2.5 mm (the member offset) earlier or later,
-//!   a few ms at the exit speed; for equal members the mass-weighted mean member crossing is
-//!   the centre of mass crossing, so t50 and t90 move by much less than that.
+//! - exits: the sink's `fix massflow/mesh ... count once` is created before the bodies (created
+//!   after them, the next body deletion segfaults in `Multisphere::check_lost_atoms`) and
+//!   deletes nothing (`delete_atoms` is refused with multisphere, and a body goes as soon as any
+//!   member goes, so its other members would never be counted): it records every member atom
+//!   when its own centre crosses the sink. The bodies are deleted with `delete_atoms region`
+//!   below z_kill (halfway to the box bottom) after every output chunk; atoms lost through the
+//!   box boundary would segfault in the same function, so the deck's box reaches 0.1 m lower
+//!   than the scene's. The (t, count, mass) series is N0 - count(all,above) and the sum over
+//!   groups of equal shares of share x passed count (exact, never decreasing). What differs:
+//!   natively and in YADE a clump leaves, all members at once, when its centre of mass
+//!   crosses the sink; here each member leaves at its own crossing, up to the member offset
+//!   (2.5 mm, a few ms at the exit speed) earlier or later; for equal members the
+//!   mass-weighted mean of the member crossings is about the centre of mass crossing.
 //! - the massflow exit times are written with 4 significant digits (see `peers::liggghts`).
 //! - a discharge stops when nothing is left above the sink, or after `stall_time` without an
 //!   exit (reported as blocked by the runner), or at `discharge_time`.
 //!
 //! Not written: a LIGGGHTS fill of clumps (the funnel deck starts from a given packing, like
-//! the YADE deck), MPI runs of clumps.
+//! the YADE deck; Unsupported without one), MPI runs of clumps.
 
 use std::fmt::Write as _;
 use std::path::Path;
