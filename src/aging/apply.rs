@@ -175,6 +175,9 @@ pub fn apply_at_gate<M: ContactLaw>(
             for bond in b.bonds.iter_mut() {
                 bond.params.sigma_c *= factor;
                 bond.params.tau_c *= factor;
+                // the YADE-compatible law reads its adhesions a = strength x A (laws::parallel_bond)
+                bond.yade.a_n = bond.params.sigma_c * bond.params.area;
+                bond.yade.a_s = bond.params.tau_c * bond.params.area;
             }
             a.bonds = b.bonds.len();
         }
@@ -214,7 +217,10 @@ pub fn apply_at_gate<M: ContactLaw>(
 }
 
 /// Each hydrated particle with the particles it touches, overlapping groups merged
-/// (union-find); released particles do not take part; groups of one are dropped.
+/// (union-find); released particles do not take part; groups of one are dropped. The touching
+/// pairs come from a cell search of their own ([`candidate_pairs`], gap <= 0), not from the
+/// neighbour list: in the YADE-compatible bond mode the bonded pairs (every contact at the gate
+/// opening) are kept out of that list.
 fn hydrate_groups<M: ContactLaw>(
     world: &World<M>,
     hydrated: &[u64],
@@ -236,26 +242,21 @@ fn hydrate_groups<M: ContactLaw>(
         .filter_map(|id| index.get(id).copied())
         .collect();
     let mut in_group = vec![false; n];
-    let nl = &world.nlist;
-    for i in 0..n {
-        for k in nl.row[i] as usize..nl.row[i + 1] as usize {
-            let j = nl.nbr[k] as usize;
-            if !(is_h.contains(&i) || is_h.contains(&j))
-                || released.contains(&p.id[i])
-                || released.contains(&p.id[j])
-            {
-                continue;
-            }
-            let touching = (p.pos[i] - p.pos[j]).length() < p.radius[i] + p.radius[j];
-            if touching {
-                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-                if a != b {
-                    parent[a] = b;
-                }
-                in_group[i] = true;
-                in_group[j] = true;
-            }
+    let clumps = world.clumps.as_ref();
+    let pairs = candidate_pairs(p, &world.alive, 0.0, |i, j| {
+        !(is_h.contains(&i) || is_h.contains(&j))
+            || released.contains(&p.id[i])
+            || released.contains(&p.id[j])
+            // pairs inside one clump are not in the neighbour list either
+            || clumps.is_some_and(|c| c.clump_of(i).is_some() && c.clump_of(i) == c.clump_of(j))
+    });
+    for (i, j) in pairs {
+        let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+        if a != b {
+            parent[a] = b;
         }
+        in_group[i] = true;
+        in_group[j] = true;
     }
     let mut groups: HashMap<usize, Vec<u64>> = HashMap::new();
     for (i, _) in in_group.iter().enumerate().filter(|(_, g)| **g) {
@@ -319,6 +320,8 @@ impl Reformer {
                     let f = f_e * law.flocculated_fraction(now - t0);
                     bond.params.sigma_c = s_full * f;
                     bond.params.tau_c = t_full * f;
+                    bond.yade.a_n = bond.params.sigma_c * bond.params.area;
+                    bond.yade.a_s = bond.params.tau_c * bond.params.area;
                 }
             }
         }
