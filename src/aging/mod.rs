@@ -19,6 +19,7 @@ pub mod activation;
 pub mod apply;
 pub mod equivalent_age;
 pub mod flocculation;
+pub mod frozen;
 pub mod history;
 pub mod hydration;
 

@@ -121,6 +121,41 @@ pub struct PeerClumps {
     pub templates: Vec<PeerClumpTemplate>,
 }
 
+/// The peer constants of one engine bond between the ids `a`, `b` (module doc): the
+/// YADE-compatible bond's own constants, or the Potyondy–Cundall bond's in single loading modes.
+pub fn peer_bond(
+    mode: BondModeSpec,
+    a: u64,
+    b: u64,
+    params: &BondParams,
+    y: &YadeBond,
+) -> PeerBond {
+    let (k_n, k_s, k_r, k_tw, a_n, a_s) = match mode {
+        BondModeSpec::YadeCompatible => (y.k_n, y.k_s, y.k_r, y.k_tw, y.a_n, y.a_s),
+        BondModeSpec::PotyondyCundall => {
+            let (kn, ks, kr, kt) = params.stiffnesses();
+            (
+                kn,
+                ks,
+                kr,
+                kt,
+                params.sigma_c * params.area,
+                params.tau_c * params.area,
+            )
+        }
+    };
+    PeerBond {
+        a,
+        b,
+        k_n,
+        k_s,
+        k_r,
+        k_tw,
+        a_n,
+        a_s,
+    }
+}
+
 /// Bonds made natively on a packing, as the native run makes them at the gate opening.
 pub fn packing_bonds(setup: &Setup, packing: &[PackedParticle]) -> Option<PeerBonds> {
     let b = setup.bonds.as_ref()?;
@@ -151,33 +186,8 @@ pub fn packing_bonds(setup: &Setup, packing: &[PackedParticle]) -> Option<PeerBo
         let pp = setup
             .props
             .pair(p.material[i] as usize, p.material[j] as usize);
-        let (k_n, k_s, k_r, k_tw, a_n, a_s) = match sp.mode {
-            BondModeSpec::YadeCompatible => {
-                let y = YadeBond::from_params(&params, pp.kn, pp.kt, pp.mu);
-                (y.k_n, y.k_s, y.k_r, y.k_tw, y.a_n, y.a_s)
-            }
-            BondModeSpec::PotyondyCundall => {
-                let (kn, ks, kr, kt) = params.stiffnesses();
-                (
-                    kn,
-                    ks,
-                    kr,
-                    kt,
-                    params.sigma_c * params.area,
-                    params.tau_c * params.area,
-                )
-            }
-        };
-        list.push(PeerBond {
-            a: p.id[i],
-            b: p.id[j],
-            k_n,
-            k_s,
-            k_r,
-            k_tw,
-            a_n,
-            a_s,
-        });
+        let y = YadeBond::from_params(&params, pp.kn, pp.kt, pp.mu);
+        list.push(peer_bond(sp.mode, p.id[i], p.id[j], &params, &y));
     }
     let pp = setup
         .props

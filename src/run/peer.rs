@@ -5,6 +5,7 @@ use super::native::DischargeRun;
 use crate::error::{Error, Result};
 use crate::io::packing::PackedParticle;
 use crate::io::results::{children_cpu_time, ExitRecord, Outcome, PhaseCost};
+use crate::peers::bodies::PeerBonds;
 use crate::peers::{
     run_liggghts, run_yade, write_liggghts_deck, write_yade_deck, DeckFiles, Engine, PeerOutput,
 };
@@ -53,6 +54,31 @@ pub fn write_deck_full(
     dir: &Path,
     ranks: usize,
 ) -> Result<DeckFiles> {
+    write_deck_inner(setup, engine, packing, groups, None, dir, ranks)
+}
+
+/// [`write_deck_bodies`] with the bonds given (e.g. a frozen aged state,
+/// `crate::aging::frozen`) instead of made from the packing by the scene's `[bonds]`.
+pub fn write_deck_given_bonds(
+    setup: &Setup,
+    engine: Engine,
+    packing: Option<&[PackedParticle]>,
+    groups: &[Vec<u64>],
+    bonds: PeerBonds,
+    dir: &Path,
+) -> Result<DeckFiles> {
+    write_deck_inner(setup, engine, packing, groups, Some(bonds), dir, 1)
+}
+
+fn write_deck_inner(
+    setup: &Setup,
+    engine: Engine,
+    packing: Option<&[PackedParticle]>,
+    groups: &[Vec<u64>],
+    bonds: Option<PeerBonds>,
+    dir: &Path,
+    ranks: usize,
+) -> Result<DeckFiles> {
     if ranks > 1 && engine != Engine::Liggghts {
         return Err(Error::Peer(format!(
             "--mpi: only LIGGGHTS runs as an MPI job, not {engine}"
@@ -61,6 +87,9 @@ pub fn write_deck_full(
     let work = tempfile::tempdir().map_err(|e| crate::io::IoError::os(std::env::temp_dir(), e))?;
     let mut ps = crate::peers::convert::peer_scene_bodies(setup, packing, groups, work.path())?;
     ps.mpi_ranks = ranks.max(1);
+    if let Some(b) = bonds {
+        ps.bonds = Some(b);
+    }
     let deck = match engine {
         Engine::Liggghts => write_liggghts_deck(&ps, dir),
         Engine::Yade => write_yade_deck(&ps, dir),
