@@ -4,19 +4,23 @@
 //! hydrated particles, and no kinetics during the discharge (no re-formation of bonds, fixed
 //! clump membership). Runs for real; needs yade.
 //!
-//! Scene: `reference_inputs/aging_frozen_small.toml` (1200 spheres, 90 min after mixing).
-//! Checked: the deck holds the frozen state (bond and clump counts of `bonds.csv`,
-//! `clumps.csv` and of the bonds YADE made equal native's); the native frozen run is the aged run
-//! with `reform = false`; discharged mass over time and final retained mass, YADE against native,
-//! with tolerances from two measured scatters: between fills, and between two equally valid runs of
-//! the same packing (native at dt and 0.99 dt), as in `peers_clump_funnel.rs`.
+//! Scene: `reference_inputs/aging_frozen_small.toml` (1200 spheres, 90 min after mixing, about
+//! 2480 bonds and 18 clumps; the funnel empties in about 0.7 s). Checked: the deck holds the
+//! frozen state (the bond and clump counts of `bonds.csv` and `clumps.csv`, and the number of
+//! bonds YADE made, equal native's); the native frozen run is the aged run with `reform = false`,
+//! exit for exit; t50, t90, the discharge curve and the retained mass, YADE against native, with
+//! tolerances from two measured scatters as in `peers_clump_funnel.rs`: between fills (5 fills),
+//! and between two equally valid runs of the same packing (native at dt and at 0.99 dt). A
+//! paired difference must be within 3 times the larger of the two. For scale, the native run of
+//! the same fills without the clumps (flocculation only) is printed: the clumps slow the
+//! discharge by about 0.05 s in t50 (docs/model.md §11).
 
 mod common;
 
 use common::peers::peer_available;
 use freshdem::aging::frozen::{freeze, FrozenState};
 use freshdem::io::packing::PackedParticle;
-use freshdem::io::results::ExitRecord;
+use freshdem::io::results::{ExitRecord, Outcome};
 use freshdem::peers::Engine;
 use freshdem::run::native::{discharge_from_packing, fill_and_settle};
 use freshdem::run::peer::run_deck;
@@ -28,11 +32,18 @@ use std::time::{Duration, Instant};
 
 const SCENE: &str = "reference_inputs/aging_frozen_small.toml";
 /// Fills for the native scatter; YADE runs on the first `YADE_FILLS` of them.
-const FILLS: u64 = 4;
-const YADE_FILLS: usize = 2;
+const FILLS: u64 = 5;
+const YADE_FILLS: usize = 3;
 
-fn setup(seed: u64, reform: bool) -> Setup {
+/// The scene with fill seed `seed`; `reform`: re-formation of bonds (the scene has it);
+/// `clumps`: with the hydration clumps (false: flocculation only, the size of their effect).
+fn setup(seed: u64, reform: bool, clumps: bool) -> Setup {
     let s = std::fs::read_to_string(SCENE).unwrap();
+    let s = if clumps {
+        s
+    } else {
+        s.replace("\"flocculation\", \"hydration\"]", "\"flocculation\"]")
+    };
     let s = s.replace(
         "seed = 1                # seed of the fill",
         &format!("seed = {seed}                # seed of the fill"),
@@ -57,6 +68,19 @@ fn packing(s: &Setup, opts: &RunOptions) -> Vec<PackedParticle> {
             material: q.material,
         })
         .collect()
+}
+
+fn time_to(exits: &[ExitRecord], total: f64, frac: f64) -> f64 {
+    let mut e: Vec<&ExitRecord> = exits.iter().collect();
+    e.sort_by(|a, b| a.time.total_cmp(&b.time));
+    let mut m = 0.0;
+    for x in e {
+        m += x.mass;
+        if m >= frac * total {
+            return x.time;
+        }
+    }
+    f64::INFINITY
 }
 
 /// Discharged mass fraction at the times `ts` (s after the gate opening), then at the end.
@@ -99,9 +123,12 @@ fn csv_rows(path: &Path) -> Vec<String> {
 struct Fill {
     pk: Vec<PackedParticle>,
     frozen: FrozenState,
-    /// discharged fraction at the times, native at dt and at 0.99 dt
+    /// native at dt and at 0.99 dt: discharged fraction at the times (then at the end),
+    /// t50, t90
     c: Vec<f64>,
     c_pair: Vec<f64>,
+    t: (f64, f64),
+    t_pair: (f64, f64),
 }
 
 #[test]
@@ -114,38 +141,51 @@ fn aged_state_frozen_native_against_yade() {
         quiet: true,
         ..Default::default()
     };
-    let ts: Vec<f64> = (1..=12).map(|k| 0.05 * k as f64).collect();
+    let ts: Vec<f64> = (1..=16).map(|k| 0.05 * k as f64).collect();
+    let t5090 = |d: &freshdem::run::native::DischargeRun| {
+        (
+            time_to(&d.exits, d.total_mass, 0.5),
+            time_to(&d.exits, d.total_mass, 0.9),
+        )
+    };
     let mut fills = Vec::new();
+    let mut no_clumps = Vec::new();
     for seed in 1..=FILLS {
-        let s = setup(seed, true);
+        let s = setup(seed, true, true);
         let pk = packing(&s, &opts);
         let frozen = freeze(&s, &pk, &[]).unwrap();
         let a = &frozen.applied;
-        // the frozen state: its bonds are the gate-opening bonds minus those inside clumps
-        assert_eq!(frozen.groups.len(), a.clumps, "seed {seed}");
-        assert!(frozen.bonds.len() <= a.bonds, "seed {seed}");
+        // the frozen state: the gate-opening bonds minus those inside clumps
+        assert_eq!(frozen.groups.len(), a.clumps, "fill {seed}");
+        assert!(
+            a.clumps > 5 && frozen.bonds.len() > pk.len(),
+            "fill {seed}: a fair number of bonds and clumps"
+        );
+        assert!(frozen.bonds.len() < a.bonds, "fill {seed}");
         let d = frozen.discharge(&pk, &opts).unwrap();
         let mut f2 = frozen.clone();
         f2.setup.dt *= 0.99;
         let d2 = f2.discharge(&pk, &opts).unwrap();
-        let c = curve(&d.exits, d.total_mass, &ts);
-        let c_pair = curve(&d2.exits, d2.total_mass, &ts);
+        assert_eq!(d.outcome, Outcome::Empty, "fill {seed}: the funnel empties");
+        assert_eq!(d2.outcome, Outcome::Empty, "fill {seed}, 0.99 dt");
+        let (t, t_pair) = (t5090(&d), t5090(&d2));
         eprintln!(
-            "fill {seed}: N_f/N_d0 {:.4}, alpha {:.4}: {} bonds ({} at the gate), {} clumps of {} particles; native discharged in all {:.3} (0.99 dt: {:.3}), {:?} ({:.0} s elapsed)",
+            "fill {seed}: N_f/N_d0 {:.4}, alpha {:.4}: {} bonds ({} at the gate), {} clumps of {} particles; native t50 {:.3} t90 {:.3} s (0.99 dt: {:.3} {:.3}) ({:.0} s elapsed)",
             a.flocculated_fraction,
             a.hydration_degree,
             frozen.bonds.len(),
             a.bonds,
             a.clumps,
             a.clumped_particles,
-            c.last().unwrap(),
-            c_pair.last().unwrap(),
-            d.outcome,
+            t.0,
+            t.1,
+            t_pair.0,
+            t_pair.1,
             clock.elapsed().as_secs_f64()
         );
         if seed == 1 {
             // the aged run without re-formation is the frozen run: same exits, same times
-            let aged = discharge_from_packing(&setup(seed, false), &pk, &opts).unwrap();
+            let aged = discharge_from_packing(&setup(seed, false, true), &pk, &opts).unwrap();
             let ag = aged.aging.as_ref().unwrap();
             assert_eq!((ag.clumps, ag.reformed_bonds), (a.clumps, 0));
             assert_eq!(
@@ -158,15 +198,20 @@ fn aged_state_frozen_native_against_yade() {
                 assert!((x.time - y.time).abs() < 1e-9, "{} vs {}", x.time, y.time);
             }
         }
+        // for scale: the same fill without the clumps
+        let nc = freeze(&setup(seed, true, false), &pk, &[]).unwrap();
+        let dn = nc.discharge(&pk, &opts).unwrap();
+        no_clumps.push(t5090(&dn));
         fills.push(Fill {
+            c: curve(&d.exits, d.total_mass, &ts),
+            c_pair: curve(&d2.exits, d2.total_mass, &ts),
+            t,
+            t_pair,
             pk,
             frozen,
-            c,
-            c_pair,
         });
     }
-    // the last entry of a curve is the final discharged fraction
-    let k = ts.len() + 1;
+    let k = ts.len() + 1; // the last entry of a curve is the final discharged fraction
     let sd_t: Vec<f64> = (0..k)
         .map(|j| mean_sd(&fills.iter().map(|f| f.c[j]).collect::<Vec<_>>()).1)
         .collect();
@@ -178,16 +223,20 @@ fn aged_state_frozen_native_against_yade() {
                 .collect::<Vec<_>>())
         })
         .collect();
-    let finals: Vec<f64> = fills.iter().map(|f| f.c[k - 1]).collect();
-    let (m_final, sd_final) = mean_sd(&finals);
-    let p_final = p_t[k - 1];
+    let (m50, sd50) = mean_sd(&fills.iter().map(|f| f.t.0).collect::<Vec<_>>());
+    let (m90, sd90) = mean_sd(&fills.iter().map(|f| f.t.1).collect::<Vec<_>>());
+    let p50 = rms(&fills.iter().map(|f| f.t_pair.0 - f.t.0).collect::<Vec<_>>());
+    let p90 = rms(&fills.iter().map(|f| f.t_pair.1 - f.t.1).collect::<Vec<_>>());
+    let nc50 = mean_sd(&no_clumps.iter().map(|t| t.0).collect::<Vec<_>>());
+    let nc90 = mean_sd(&no_clumps.iter().map(|t| t.1).collect::<Vec<_>>());
     eprintln!(
-        "native final discharged fraction over {FILLS} fills: mean {m_final:.3}, sd {sd_final:.3} {finals:?}; paired (dt vs 0.99 dt) rms {p_final:.3}"
+        "native over {FILLS} fills: t50 {m50:.4} +- {sd50:.4} s, t90 {m90:.4} +- {sd90:.4} s; paired (dt vs 0.99 dt) rms t50 {p50:.4} s, t90 {p90:.4} s; without the clumps: t50 {:.4} +- {:.4} s, t90 {:.4} +- {:.4} s {no_clumps:?}",
+        nc50.0, nc50.1, nc90.0, nc90.1
     );
-    // the funnel discharges a part, not nothing
-    assert!(finals.iter().all(|&f| f > 0.05), "{finals:?}");
+    let tol50 = 3.0 * (2f64.sqrt() * sd50).max(p50);
+    let tol90 = 3.0 * (2f64.sqrt() * sd90).max(p90);
 
-    let mut diffs = Vec::new();
+    let (mut d50, mut d90) = (Vec::new(), Vec::new());
     let mut worst_z: f64 = 0.0;
     for (n, f) in fills.iter().take(YADE_FILLS).enumerate() {
         let dir = tempfile::tempdir().unwrap();
@@ -216,47 +265,59 @@ fn aged_state_frozen_native_against_yade() {
             })
             .expect("YADE reports its bonds");
         assert_eq!(n_bonds, f.frozen.bonds.len(), "bonds made by YADE");
+        assert_eq!(d.outcome, Outcome::Empty, "fill {}: YADE empties", n + 1);
+        let (y50, y90) = t5090(&d);
         let yc = curve(&d.exits, d.total_mass, &ts);
+        eprintln!(
+            "fill {}: {n_bonds} bonds, {} clumps in YADE; t50 native {:.4} yade {y50:.4}; t90 native {:.4} yade {y90:.4}; retained native {:.3} yade {:.3} ({:.0} s YADE wall; {:.0} s elapsed)",
+            n + 1,
+            clump_ids.len(),
+            f.t.0,
+            f.t.1,
+            1.0 - f.c[k - 1],
+            1.0 - yc[k - 1],
+            d.cost.wall_time_s,
+            clock.elapsed().as_secs_f64()
+        );
+        assert!(
+            (y50 - f.t.0).abs() <= tol50,
+            "fill {}: t50 native {} yade {y50} (tolerance {tol50})",
+            n + 1,
+            f.t.0
+        );
+        assert!(
+            (y90 - f.t.1).abs() <= tol90,
+            "fill {}: t90 native {} yade {y90} (tolerance {tol90})",
+            n + 1,
+            f.t.1
+        );
         for (j, t) in ts.iter().chain(std::iter::once(&f64::INFINITY)).enumerate() {
-            // 3 times the larger of the two scatters of a paired difference, plus 2 particles
-            // of 1200 for the discreteness
+            // plus 0.5 % of the mass (one clump) for the discreteness
             let s = (2f64.sqrt() * sd_t[j]).max(p_t[j]);
-            let tol = 3.0 * s + 0.002;
+            let tol = 3.0 * s + 0.005;
             let diff = (yc[j] - f.c[j]).abs();
             worst_z = worst_z.max(diff / s.max(1e-3));
             assert!(
                 diff <= tol,
-                "fill {}: at t = {t:.2} s native {:.3}, yade {:.3} (tolerance {tol:.3})",
+                "fill {}: discharged at t = {t:.2} s native {:.3}, yade {:.3} (tolerance {tol:.3})",
                 n + 1,
                 f.c[j],
                 yc[j]
             );
         }
-        eprintln!(
-            "fill {}: {n_bonds} bonds, {} clumps in YADE; discharged at 0.2 s native {:.3} yade {:.3}; retained native {:.3} yade {:.3} ({:?}, {:.0} s YADE wall; {:.0} s elapsed)",
-            n + 1,
-            clump_ids.len(),
-            f.c[3],
-            yc[3],
-            1.0 - f.c[k - 1],
-            1.0 - yc[k - 1],
-            d.outcome,
-            d.cost.wall_time_s,
-            clock.elapsed().as_secs_f64()
-        );
-        diffs.push((1.0 - yc[k - 1]) - (1.0 - f.c[k - 1]));
+        d50.push(y50 - f.t.0);
+        d90.push(y90 - f.t.1);
     }
-    // the mean difference of the final retained mass: within 3 sd of a mean of YADE_FILLS
-    // paired differences
-    let nf = diffs.len() as f64;
-    let mean_diff = diffs.iter().sum::<f64>() / nf;
-    let tol = 3.0 * (2f64.sqrt() * sd_final).max(p_final) / nf.sqrt();
+    // the mean paired difference over the YADE fills: within 3 sd of a mean of that many
+    let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (a, b) = (m(&d50), m(&d90));
+    let sq = (d50.len() as f64).sqrt();
     eprintln!(
-        "retained mass, yade - native: {diffs:?}, mean {mean_diff:.3} (tolerance {tol:.3}); largest curve difference {worst_z:.2} sd; {:.0} s in all",
+        "yade - native: t50 {d50:?} (mean {a:.4}, tolerance {:.4}), t90 {d90:?} (mean {b:.4}, tolerance {:.4}); per fill: t50 {tol50:.4}, t90 {tol90:.4}; largest curve difference {worst_z:.2} sd; {:.0} s in all",
+        tol50 / sq,
+        tol90 / sq,
         clock.elapsed().as_secs_f64()
     );
-    assert!(
-        mean_diff.abs() <= tol,
-        "mean retained difference {mean_diff} > {tol}"
-    );
+    assert!(a.abs() <= tol50 / sq, "mean t50 difference {a}");
+    assert!(b.abs() <= tol90 / sq, "mean t90 difference {b}");
 }
