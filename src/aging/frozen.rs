@@ -280,3 +280,76 @@ impl FrozenState {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::bonds::strength_factors;
+    use glam::DVec3;
+
+    fn setup_of(path: &str) -> Setup {
+        let l = crate::scene::load_scene(Path::new(path)).expect("scene");
+        Setup::new(&l).expect("setup")
+    }
+
+    /// Three spheres in the outlet, two contacts (slight overlaps).
+    fn column() -> Vec<PackedParticle> {
+        (0..3)
+            .map(|k| PackedParticle {
+                id: k + 1,
+                pos: DVec3::new(0.0, 0.0, 0.01 + k as f64 * (0.005 - 1e-5)),
+                radius: 0.0025,
+                material: 0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn frozen_bonds_carry_the_aged_strength_and_the_scene_loses_its_kinetics() {
+        let s = setup_of("reference_inputs/aging_frozen_small.toml");
+        let f = freeze(&s, &column(), &[]).expect("freeze");
+        let factor = f.applied.strength_factor;
+        assert!((factor - 0.1 * f.applied.flocculated_fraction).abs() < 1e-12);
+        assert_eq!(f.bonds.len(), 2);
+        assert!(f.groups.is_empty(), "no particle hydrated among 3");
+        let b = s.bonds.as_ref().expect("bonds");
+        let k = strength_factors(b.spec.scatter.as_ref().expect("scatter"), 2);
+        for (x, kk) in f.bonds.iter().zip(&k) {
+            let want = b.spec.sigma_c * kk * factor;
+            assert!((x.params.sigma_c - want).abs() < 1e-9 * want);
+            // the YADE-compatible law reads the adhesion: it carries the aged strength too
+            assert!((x.yade.a_n - want * x.params.area).abs() < 1e-9 * x.yade.a_n);
+        }
+        let pb = f.peer_bonds().expect("peer bonds");
+        assert_eq!(pb.list.len(), 2);
+        assert_eq!(pb.list[0].a_n, f.bonds[0].yade.a_n);
+        assert!(!f.setup.has(Effect::Flocculation) && !f.setup.has(Effect::Hydration));
+        assert!(f.setup.scene.aging.is_none());
+        assert!(crate::peers::convert::unsupported(&f.setup).is_none());
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        // no aging effects
+        let s = setup_of("reference_inputs/vfunnel_bonded.toml");
+        assert!(freeze(&s, &column(), &[]).is_err());
+        let s = setup_of("reference_inputs/aging_frozen_small.toml");
+        assert!(freeze(&s, &[], &[]).is_err());
+        // a packing that is not the frozen one: an unbonded contact, an unknown bonded id
+        let f = freeze(&s, &column(), &[]).expect("freeze");
+        let mut other = column();
+        other.push(PackedParticle {
+            id: 4,
+            pos: DVec3::new(0.0, 0.0, 0.01 + 3.0 * (0.005 - 1e-5)),
+            radius: 0.0025,
+            material: 0,
+        });
+        let opts = RunOptions {
+            quiet: true,
+            ..Default::default()
+        };
+        assert!(f.discharge(&other, &opts).is_err());
+        assert!(f.discharge(&column()[..2], &opts).is_err());
+        assert!(f.discharge(&[], &opts).is_err());
+    }
+}
