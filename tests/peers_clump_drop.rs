@@ -287,11 +287,6 @@ fn check(e: f64) {
             let dv = (vp - vr).length() / vr.length();
             let dw = (wp - wr).length() / wr.length();
             eprintln!("e = {e}: {engine} t_i + {k} ms: V {vp:.5} omega {wp:.4}: |dV|/|V| = {:.3} %, |domega|/|omega| = {:.3} %", 100.0 * dv, 100.0 * dw);
-            if engine == Engine::Liggghts && e < 1.0 {
-                // LIGGGHTS damps a member's contact with the body mass as effective mass
-                // (native and YADE: the member's own mass): measured 16-40 % apart at e = 0.3
-                continue;
-            }
             assert!(
                 dv < 0.025 && dw < 0.025,
                 "{engine} at t_i + {k} ms: V {vp} vs {vr}, omega {wp} vs {wr}"
@@ -303,7 +298,8 @@ fn check(e: f64) {
 #[test]
 fn clump_bounce_and_spin_against_yade_and_liggghts() {
     // restitution 1: no contact damping; 0.3: damped with the member's own mass (YADE's
-    // convention and ours; LIGGGHTS uses the body mass and is only reported)
+    // convention and ours; the LIGGGHTS deck gives each member atom its share of the body
+    // mass for that, see peers::liggghts_bodies)
     check(1.0);
     check(0.3);
 }

@@ -7,8 +7,8 @@
 //!   clump stage then places them rigidly (x = X + q r, v = V + omega × (x - X), omega).
 //! - Member `mass` is its share of the clump mass, m_k M / sum m_k (= its sphere mass with
 //!   `mass_properties = "sum"`): gravity, totals and exits add up to the clump mass, and a
-//!   contact's effective mass uses the share (YADE's convention; LIGGGHTS multisphere uses the
-//!   body mass).
+//!   contact's effective mass uses the share (YADE's convention; LIGGGHTS multisphere would use
+//!   the body mass, so its deck sets each member atom's mass to the share).
 //! - Gravity acts at the centre of mass: the members' share of it is removed from the torque.
 //! - Pairs of members of one clump are not in the neighbour list ([`ClumpFilter`]).
 //! - A clump is discharged, all members at once, when its centre of mass passes the sink.
