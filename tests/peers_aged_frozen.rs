@@ -17,6 +17,7 @@
 
 mod common;
 
+use common::curves::{mean_sd, rms, time_to};
 use common::peers::peer_available;
 use freshdem::aging::frozen::{freeze, FrozenState};
 use freshdem::io::packing::PackedParticle;
@@ -70,43 +71,11 @@ fn packing(s: &Setup, opts: &RunOptions) -> Vec<PackedParticle> {
         .collect()
 }
 
-fn time_to(exits: &[ExitRecord], total: f64, frac: f64) -> f64 {
-    let mut e: Vec<&ExitRecord> = exits.iter().collect();
-    e.sort_by(|a, b| a.time.total_cmp(&b.time));
-    let mut m = 0.0;
-    for x in e {
-        m += x.mass;
-        if m >= frac * total {
-            return x.time;
-        }
-    }
-    f64::INFINITY
-}
-
 /// Discharged mass fraction at the times `ts` (s after the gate opening), then at the end.
 fn curve(exits: &[ExitRecord], total: f64, ts: &[f64]) -> Vec<f64> {
-    ts.iter()
-        .chain(std::iter::once(&f64::INFINITY))
-        .map(|&t| {
-            exits
-                .iter()
-                .filter(|e| e.time <= t)
-                .map(|e| e.mass)
-                .sum::<f64>()
-                / total
-        })
-        .collect()
-}
-
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
-    (m, var.sqrt())
-}
-
-fn rms(v: &[f64]) -> f64 {
-    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+    let mut c = common::curves::curve(exits, total, ts);
+    c.push(common::curves::curve(exits, total, &[f64::INFINITY])[0]);
+    c
 }
 
 /// Data rows of a deck CSV.

@@ -13,9 +13,9 @@
 
 mod common;
 
+use common::curves::{curve, mean_sd};
 use common::peers::peer_available;
 use freshdem::io::packing::PackedParticle;
-use freshdem::io::results::ExitRecord;
 use freshdem::peers::Engine;
 use freshdem::run::native::{discharge_from_packing, fill_and_settle};
 use freshdem::run::peer::{run_deck, write_deck};
@@ -88,26 +88,6 @@ fn packing(seed: u64) -> Vec<PackedParticle> {
 }
 
 /// Discharged mass fraction at the times `ts` (s after the gate opening).
-fn curve(exits: &[ExitRecord], total: f64, ts: &[f64]) -> Vec<f64> {
-    ts.iter()
-        .map(|&t| {
-            exits
-                .iter()
-                .filter(|e| e.time <= t)
-                .map(|e| e.mass)
-                .sum::<f64>()
-                / total
-        })
-        .collect()
-}
-
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
-    (m, var.sqrt())
-}
-
 #[test]
 fn bonded_funnel_native_yade_compatible_against_yade() {
     if !peer_available(Engine::Yade) {

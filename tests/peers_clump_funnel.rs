@@ -12,9 +12,9 @@
 
 mod common;
 
+use common::curves::{curve, mean_sd, rms, time_to};
 use common::peers::peer_available;
 use freshdem::io::packing::PackedParticle;
-use freshdem::io::results::ExitRecord;
 use freshdem::peers::Engine;
 use freshdem::run::native::{discharge_from_packing_bodies, fill_and_settle_bodies};
 use freshdem::run::peer::{run_deck, write_deck_bodies};
@@ -31,41 +31,6 @@ fn setup(seed: u64) -> Setup {
     );
     let l = parse_scene(&s, Path::new("vfunnel_clumps.toml")).unwrap_or_else(|e| panic!("{e}"));
     Setup::new(&l).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn time_to(exits: &[ExitRecord], total: f64, frac: f64) -> f64 {
-    let mut e: Vec<&ExitRecord> = exits.iter().collect();
-    e.sort_by(|a, b| a.time.total_cmp(&b.time));
-    let mut m = 0.0;
-    for x in e {
-        m += x.mass;
-        if m >= frac * total {
-            return x.time;
-        }
-    }
-    f64::INFINITY
-}
-
-fn curve(exits: &[ExitRecord], total: f64, ts: &[f64]) -> Vec<f64> {
-    ts.iter()
-        .map(|&t| {
-            exits
-                .iter()
-                .filter(|e| e.time <= t)
-                .map(|e| e.mass)
-                .sum::<f64>()
-                / total
-        })
-        .collect()
-}
-
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    (
-        m,
-        (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt(),
-    )
 }
 
 #[test]
@@ -119,7 +84,6 @@ fn clump_funnel_native_against_yade() {
             pair,
         ));
     }
-    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
     let p50 = rms(&native.iter().map(|n| n.6 .0).collect::<Vec<_>>());
     let p90 = rms(&native.iter().map(|n| n.6 .1).collect::<Vec<_>>());
     let p_t: Vec<f64> = (0..ts.len())

@@ -43,7 +43,7 @@ use glam::DVec3;
 
 use crate::peers::scene::{sphere_mass, PeerContact, PeerScene, Rolling};
 use crate::peers::stl::{horizontal_rectangle, read_ascii_stl, write_ascii_stl};
-use crate::peers::{g, write_atomic, DeckFiles, DeckManifest, Engine, PeerError};
+use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 
 /// Name of the input script inside the deck dir.
 pub const SCRIPT: &str = "in.freshdem";
@@ -492,32 +492,19 @@ fn write_deck(
     }
 
     write_atomic(&dir.join(SCRIPT), s.as_bytes())?;
-    let manifest = DeckManifest {
-        engine: Engine::Liggghts,
-        scene_name: scene.name.clone(),
-        script: SCRIPT.to_string(),
-        dt: scene.dt,
-        sink_z: scene.sink_z,
-        discharge_time: scene.discharge_time,
-        output_interval: scene.output_interval,
-        id_map,
-        expected_particles: expected,
-        settles: scene.packing.is_none() && probe.is_none(),
-        mpi_ranks: scene.mpi_ranks.max(1),
-    };
-    let json = serde_json::to_string_pretty(&manifest).map_err(|e| PeerError::InvalidScene {
-        field: "manifest".into(),
-        message: e.to_string(),
-    })?;
-    write_atomic(&dir.join("deck.json"), json.as_bytes())?;
-    files.sort();
-    Ok(DeckFiles {
-        engine: Engine::Liggghts,
-        dir: dir.to_path_buf(),
-        script: dir.join(SCRIPT),
+    DeckFiles::finish(
+        Engine::Liggghts,
+        scene,
+        dir,
+        SCRIPT,
         files,
-        manifest,
-    })
+        DeckStart {
+            id_map,
+            expected_particles: expected,
+            settles: scene.packing.is_none() && probe.is_none(),
+            mpi_ranks: scene.mpi_ranks.max(1),
+        },
+    )
 }
 
 /// Mean particle mass (number mean), used for the Linear model's damping only.

@@ -79,7 +79,7 @@ use crate::peers::bodies::{PeerClumpTemplate, PeerClumps};
 use crate::peers::liggghts::liggghts_seed;
 use crate::peers::scene::{PeerContact, PeerScene, Rolling};
 use crate::peers::stl::{horizontal_rectangle, read_ascii_stl, write_ascii_stl};
-use crate::peers::{g, write_atomic, DeckFiles, DeckManifest, Engine, PeerError};
+use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 
 pub const SCRIPT: &str = "in.freshdem";
 
@@ -509,30 +509,19 @@ pub fn write_deck(
         (None, None) => unreachable!("the funnel case has ids"),
     };
     write_atomic(&dir.join(SCRIPT), s.as_bytes())?;
-    let manifest = DeckManifest {
-        engine: Engine::Liggghts,
-        scene_name: scene.name.clone(),
-        script: SCRIPT.to_string(),
-        dt: scene.dt,
-        sink_z: scene.sink_z,
-        discharge_time: scene.discharge_time,
-        output_interval: scene.output_interval,
-        id_map,
-        expected_particles: expected,
-        settles: false,
-        mpi_ranks: 1,
-    };
-    let json =
-        serde_json::to_string_pretty(&manifest).map_err(|e| invalid("manifest", e.to_string()))?;
-    write_atomic(&dir.join("deck.json"), json.as_bytes())?;
-    files.sort();
-    Ok(DeckFiles {
-        engine: Engine::Liggghts,
-        dir: dir.to_path_buf(),
-        script: dir.join(SCRIPT),
+    DeckFiles::finish(
+        Engine::Liggghts,
+        scene,
+        dir,
+        SCRIPT,
         files,
-        manifest,
-    })
+        DeckStart {
+            id_map,
+            expected_particles: expected,
+            settles: false,
+            mpi_ranks: 1,
+        },
+    )
 }
 
 /// Box, materials (T template types + the wall type), contact law, time step.

@@ -105,7 +105,54 @@ pub struct DeckFiles {
     pub manifest: DeckManifest,
 }
 
+/// How a written deck starts, as its manifest records it (the rest comes from the scene).
+pub struct DeckStart {
+    pub id_map: Option<Vec<u64>>,
+    pub expected_particles: usize,
+    pub settles: bool,
+    pub mpi_ranks: usize,
+}
+
 impl DeckFiles {
+    /// Completes a deck whose script (`script`, inside `dir`) and input `files` are written:
+    /// writes its `deck.json` manifest atomically and returns the deck.
+    pub fn finish(
+        engine: Engine,
+        scene: &PeerScene,
+        dir: &Path,
+        script: &str,
+        mut files: Vec<String>,
+        start: DeckStart,
+    ) -> Result<DeckFiles, PeerError> {
+        let manifest = DeckManifest {
+            engine,
+            scene_name: scene.name.clone(),
+            script: script.to_string(),
+            dt: scene.dt,
+            sink_z: scene.sink_z,
+            discharge_time: scene.discharge_time,
+            output_interval: scene.output_interval,
+            id_map: start.id_map,
+            expected_particles: start.expected_particles,
+            settles: start.settles,
+            mpi_ranks: start.mpi_ranks,
+        };
+        let json =
+            serde_json::to_string_pretty(&manifest).map_err(|e| PeerError::InvalidScene {
+                field: "manifest".into(),
+                message: e.to_string(),
+            })?;
+        write_atomic(&dir.join("deck.json"), json.as_bytes())?;
+        files.sort();
+        Ok(DeckFiles {
+            engine,
+            dir: dir.to_path_buf(),
+            script: dir.join(script),
+            files,
+            manifest,
+        })
+    }
+
     /// Re-opens a deck directory written earlier (reads `deck.json`).
     pub fn open(dir: &Path) -> Result<DeckFiles, PeerError> {
         let mpath = dir.join("deck.json");

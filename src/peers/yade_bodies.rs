@@ -20,7 +20,7 @@ use glam::DVec3;
 use crate::peers::mapping::{yade_beta, yade_wall_material};
 use crate::peers::scene::{write_packing_csv, PeerContact, PeerScene, Rolling};
 use crate::peers::stl::read_ascii_stl;
-use crate::peers::{g, write_atomic, DeckFiles, DeckManifest, Engine, PeerError};
+use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 use crate::scene::BondModeSpec;
 
 pub const SCRIPT: &str = "freshdem.py";
@@ -301,30 +301,17 @@ pub fn write_deck(
     w.push_str("# ---------------- end of parameters ----------------\n\n");
     w.push_str(TEMPLATE);
     write_atomic(&dir.join(SCRIPT), s.as_bytes())?;
-    let manifest = DeckManifest {
-        engine: Engine::Yade,
-        scene_name: scene.name.clone(),
-        script: SCRIPT.to_string(),
-        dt: scene.dt,
-        sink_z: scene.sink_z,
-        discharge_time: scene.discharge_time,
-        output_interval: scene.output_interval,
-        id_map: None,
-        expected_particles: pk.len(),
-        settles: false,
-        mpi_ranks: 1,
-    };
-    let json = serde_json::to_string_pretty(&manifest).map_err(|e| PeerError::InvalidScene {
-        field: "manifest".into(),
-        message: e.to_string(),
-    })?;
-    write_atomic(&dir.join("deck.json"), json.as_bytes())?;
-    files.sort();
-    Ok(DeckFiles {
-        engine: Engine::Yade,
-        dir: dir.to_path_buf(),
-        script: dir.join(SCRIPT),
+    DeckFiles::finish(
+        Engine::Yade,
+        scene,
+        dir,
+        SCRIPT,
         files,
-        manifest,
-    })
+        DeckStart {
+            id_map: None,
+            expected_particles: pk.len(),
+            settles: false,
+            mpi_ranks: 1,
+        },
+    )
 }

@@ -139,4 +139,5 @@ pub fn hertz_impact(m_eff: f64, r_eff: f64, e_star: f64, v: f64) -> (f64, f64, f
     let tc = hertz_duration_constant() * delta / v;
     (delta, force, tc)
 }
+pub mod curves;
 pub mod peers;
