@@ -225,7 +225,8 @@ fn aged_state_frozen_native_against_yade() {
             "clump members"
         );
         let (d, out) = run_deck(&f.frozen.setup, &deck, Duration::from_secs(1200)).unwrap();
-        let log = std::fs::read_to_string(&out.raw_log).unwrap_or_default();
+        let log =
+            String::from_utf8_lossy(&std::fs::read(&out.raw_log).unwrap_or_default()).into_owned();
         let n_bonds: usize = log
             .lines()
             .find_map(|l| {

@@ -123,7 +123,8 @@ fn bonded_funnel_native_yade_compatible_against_yade() {
         let dir = tempfile::tempdir().unwrap();
         let deck = write_deck(&s, Engine::Yade, Some(pk), &dir.path().join("deck")).unwrap();
         let (d, out) = run_deck(&s, &deck, Duration::from_secs(1200)).unwrap();
-        let log = std::fs::read_to_string(&out.raw_log).unwrap_or_default();
+        let log =
+            String::from_utf8_lossy(&std::fs::read(&out.raw_log).unwrap_or_default()).into_owned();
         let n_bonds: usize = log
             .lines()
             .find_map(|l| {

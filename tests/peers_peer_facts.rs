@@ -117,11 +117,12 @@ fn liggghts_raw(dir: &Path, input: &str, screen: &str) -> (Option<i32>, String) 
         .current_dir(dir)
         .output()
         .unwrap();
-    // the screen file, and stdout/stderr too: under load an aborting LIGGGHTS has been seen to
-    // leave its message elsewhere than in the screen file (an empty screen.log in one CI run)
+    // the screen file read as bytes: an aborting LIGGGHTS sometimes leaves non-UTF-8 bytes after
+    // its ERROR line (seen in about 1 run in 4 here), which `read_to_string` turned into an empty
+    // log; stdout/stderr are appended in case the message went there
     let text = format!(
         "{}{}{}",
-        std::fs::read_to_string(dir.join(screen)).unwrap_or_default(),
+        String::from_utf8_lossy(&std::fs::read(dir.join(screen)).unwrap_or_default()),
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );

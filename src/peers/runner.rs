@@ -334,7 +334,7 @@ pub fn run_probe(deck: &DeckFiles, timeout: Duration) -> Result<Vec<Vec<f64>>, P
         Engine::Liggghts => exec_liggghts(deck, timeout)?,
         Engine::Yade => exec_yade(deck, timeout)?,
     };
-    let log = read_text(&ctx, &ctx.log)?;
+    let log = read_log(&ctx.log);
     check_markers(&ctx, &log)?;
     let path = deck.dir.join("traj.txt");
     let text = read_text(&ctx, &path)?;
@@ -367,6 +367,12 @@ fn parse_floats(l: &str) -> Option<Vec<f64>> {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<f64>().ok().filter(|x| x.is_finite()))
         .collect()
+}
+
+/// A peer's log, read leniently: an aborting LIGGGHTS can leave non-UTF-8 bytes after its
+/// ERROR line, and the line must still be found. (Data files go through `read_text`.)
+fn read_log(path: &Path) -> String {
+    String::from_utf8_lossy(&std::fs::read(path).unwrap_or_default()).into_owned()
 }
 
 fn read_text(ctx: &Ctx, path: &Path) -> Result<String, PeerError> {
@@ -560,7 +566,7 @@ fn liggghts_timing(log: &str) -> (f64, f64, u64) {
 }
 
 fn parse_liggghts(deck: &DeckFiles, ctx: &Ctx) -> Result<PeerOutput, PeerError> {
-    let log = read_text(ctx, &ctx.log)?;
+    let log = read_log(&ctx.log);
     check_markers(ctx, &log)?;
     let gpath = deck.dir.join("gate_state.dump");
     let gate = parse_lammps_dump(ctx, &gpath, &read_text(ctx, &gpath)?)?;
@@ -740,7 +746,7 @@ fn finish(
 /// `discharge.raw.csv` (t,count,mass), `summary.json` ({steps, wall_settle, wall_discharge}).
 /// YADE writes scene ids directly.
 fn parse_yade(deck: &DeckFiles, ctx: &Ctx) -> Result<PeerOutput, PeerError> {
-    let log = read_text(ctx, &ctx.log)?;
+    let log = read_log(&ctx.log);
     check_markers(ctx, &log)?;
     let gpath = deck.dir.join("gate_state.raw.csv");
     let gtext = read_text(ctx, &gpath)?;
