@@ -168,14 +168,17 @@ pub fn update_baseline(
 
 /// Re-runs and decides. `scene_override` evaluates another scene against the baseline
 /// (used to prove the gate fires on a physics change).
+/// `threads` re-runs on that many native threads (the baseline is one thread's): the check that
+/// a two-thread engine is equivalent to the one-thread one.
 pub fn check(
     baseline_path: &Path,
     scene_override: Option<&Path>,
+    threads: Option<usize>,
     quiet: bool,
 ) -> Result<GateResult> {
     let b = read_baseline(baseline_path)?;
     let scene = scene_override.unwrap_or(&b.scene);
-    let loaded = load_scene(scene)?;
+    let loaded = crate::cli::run_cmd::with_threads(load_scene(scene)?, threads)?;
     let current = run_native(&loaded, &b.seeds, quiet)?;
     decide(baseline_path, &b, &loaded.hash(), &current)
 }

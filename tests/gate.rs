@@ -1,7 +1,7 @@
 //! The regression gate in both directions: a physics change (friction +10%) fires it; a
 //! harmless change (another output interval) and a change that only perturbs round-off
 //! (dt -0.25%, which makes the chaotic discharge differ bit for bit) do not; the committed
-//! baseline passes with the current engine. Exit status 0 unchanged, 1 regression, 2 could not
+//! baseline passes with the current engine, and so does the engine on two threads. Exit status 0 unchanged, 1 regression, 2 could not
 //! run.
 //!
 //! The baseline has 16 seeds of a 1200-sphere funnel and a 3% tolerance. Measured when it was
@@ -16,10 +16,15 @@ use std::process::Command;
 const BASELINE: &str = "reference_inputs/baselines/gate_small.json";
 
 fn gate(scene: Option<&str>) -> (i32, String) {
+    gate_with(scene, &[])
+}
+
+fn gate_with(scene: Option<&str>, extra: &[&str]) -> (i32, String) {
     let mut args = vec!["gate", "--baseline", BASELINE, "--quiet"];
     if let Some(s) = scene {
         args.extend(["--scene", s]);
     }
+    args.extend_from_slice(extra);
     let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
         .args(&args)
         .output()
@@ -93,6 +98,21 @@ fn a_round_off_change_does_not_fire() {
     assert!(
         !text.contains("identical"),
         "the dt change must actually perturb the runs: {text}"
+    );
+}
+
+/// Performance issue: the two-thread engine sums forces in another order (round-off), so its
+/// discharges differ from the one-thread baseline bit for bit, and must stay equivalent.
+#[test]
+fn two_threads_are_equivalent_to_the_one_thread_baseline() {
+    let (code, text) = gate_with(None, &["--threads", "2"]);
+    assert_eq!(
+        code, 0,
+        "two threads against the one-thread baseline: {text}"
+    );
+    assert!(
+        !text.contains("identical"),
+        "two threads must actually perturb the runs: {text}"
     );
 }
 

@@ -42,6 +42,9 @@ pub struct BenchArgs {
     /// Peers to time against: liggghts, yade (comma separated; empty for native only)
     #[arg(long, value_delimiter = ',', default_value = "liggghts")]
     pub peers: Vec<String>,
+    /// Native thread counts to time (1, 2 or both: "1,2")
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub threads: Vec<usize>,
     /// Write the table as Markdown here
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -62,7 +65,10 @@ struct Row {
     radius: f64,
     dt: f64,
     engine: String,
-    t: Throughput,
+    /// Particle-steps per second of CPU time (native: of the calling thread; 2 threads: none).
+    t: Option<Throughput>,
+    /// Particle-steps per second of wall time (native only).
+    wall: Option<Throughput>,
     peak_rss_per_particle: Option<f64>,
 }
 
@@ -95,17 +101,26 @@ fn refined(base: &crate::scene::LoadedScene, base_setup: &Setup, n: usize) -> Re
 /// Native: settles `settle` seconds from the insertion lattice (untimed) to a dense packing, then times
 /// `steps` steps from that packing at rest with the gate closed ("settle": a packed bed, as in
 /// the second half of the settling phase) and `steps` steps with the gate open ("discharge").
-fn native(setup: &Setup, steps: u64, settle: f64) -> Result<(Throughput, Vec<Sphere>)> {
+/// Returns the CPU-time and the wall-time throughput, and the packing. The untimed settling
+/// runs on one thread; the timed phases on `threads`.
+fn native(
+    setup: &Setup,
+    steps: u64,
+    settle: f64,
+    threads: usize,
+) -> Result<(Throughput, Throughput, Vec<Sphere>)> {
     struct Job<'a> {
         setup: &'a Setup,
         steps: u64,
         settle: f64,
+        threads: usize,
     }
     impl WithLaw for Job<'_> {
-        type Out = Result<(Throughput, Vec<Sphere>)>;
+        type Out = Result<(Throughput, Throughput, Vec<Sphere>)>;
         fn run<M: ContactLaw>(self, law: M) -> Self::Out {
             let start = insertion_spheres(self.setup);
             let mut w = build_world(self.setup, law, &start)?;
+            w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
             let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
             for _ in 0..(self.settle / w.dt) as u64 {
                 w.step();
@@ -120,23 +135,35 @@ fn native(setup: &Setup, steps: u64, settle: f64) -> Result<(Throughput, Vec<Sph
                     ..s
                 })
                 .collect();
-            let timed = |open: bool| -> Result<f64> {
+            let timed = |open: bool| -> Result<(f64, f64)> {
                 let mut w = build_world(self.setup, law, &packed)?;
+                w.set_threads(self.threads)
+                    .map_err(|e| Error::Other(e.to_string()))?;
                 if open {
                     w.open_gate();
                 }
-                // CPU time of this thread: not inflated by other jobs on the machine
+                // CPU time of this thread: not inflated by other jobs on the machine (but it
+                // leaves out a worker thread: two threads are judged on wall time)
                 let t0 = thread_cpu_time();
+                let wall0 = std::time::Instant::now();
                 let mut ps = 0.0;
                 for _ in 0..self.steps {
                     w.step();
                     ps += w.particles.len() as f64;
                 }
-                Ok(ps / (thread_cpu_time() - t0))
+                let wall = wall0.elapsed().as_secs_f64().max(1e-9);
+                Ok((ps / (thread_cpu_time() - t0), ps / wall))
             };
-            let settle = timed(false)?;
-            let discharge = timed(true)?;
-            Ok((Throughput { settle, discharge }, packed))
+            let (settle, settle_wall) = timed(false)?;
+            let (discharge, discharge_wall) = timed(true)?;
+            Ok((
+                Throughput { settle, discharge },
+                Throughput {
+                    settle: settle_wall,
+                    discharge: discharge_wall,
+                },
+                packed,
+            ))
         }
     }
     dispatch(
@@ -145,6 +172,7 @@ fn native(setup: &Setup, steps: u64, settle: f64) -> Result<(Throughput, Vec<Sph
             setup,
             steps,
             settle,
+            threads,
         },
     )
 }
@@ -237,16 +265,24 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         } else {
             refined(&base, &base_setup, n)?
         };
-        eprintln!("[bench] N = {n}: native");
-        let (t, packed) = native(&setup, a.steps, a.settle)?;
-        rows.push(Row {
-            n,
-            radius: setup.r_max,
-            dt: setup.dt,
-            engine: "native (1 thread, scalar)".into(),
-            t,
-            peak_rss_per_particle: peak_rss().map(|b| b / n as f64),
-        });
+        let mut packed = Vec::new();
+        for &threads in &a.threads {
+            eprintln!("[bench] N = {n}: native, {threads} thread(s)");
+            let (t, wall, p) = native(&setup, a.steps, a.settle, threads)?;
+            packed = p;
+            rows.push(Row {
+                n,
+                radius: setup.r_max,
+                dt: setup.dt,
+                engine: format!(
+                    "native ({threads} thread{}, scalar)",
+                    if threads == 1 { "" } else { "s" }
+                ),
+                t: (threads == 1).then_some(t),
+                wall: Some(wall),
+                peak_rss_per_particle: peak_rss().map(|b| b / n as f64),
+            });
+        }
         for &e in &peers {
             eprintln!("[bench] N = {n}: {e}");
             let settle = peer(&setup, e, &packed, a.steps, true)?;
@@ -256,7 +292,8 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 radius: setup.r_max,
                 dt: setup.dt,
                 engine: e.name().into(),
-                t: Throughput { settle, discharge },
+                t: Some(Throughput { settle, discharge }),
+                wall: None,
                 peak_rss_per_particle: None,
             });
         }
@@ -271,42 +308,61 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
 
 fn table(a: &BenchArgs, rows: &[Row]) -> String {
     let mut s = String::new();
-    let cmd = format!(
-        "freshdem bench {} --sizes {} --steps {} --settle {} --peers {}",
-        a.scene.display(),
-        a.sizes
-            .iter()
+    let list = |v: &[usize]| {
+        v.iter()
             .map(|n| n.to_string())
             .collect::<Vec<_>>()
-            .join(","),
+            .join(",")
+    };
+    let cmd = format!(
+        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --peers {}",
+        a.scene.display(),
+        list(&a.sizes),
         a.steps,
         a.settle,
+        list(&a.threads),
         a.peers.join(",")
     );
     let _ = writeln!(
         s,
-        "Measured with `{cmd}` ({} steps per phase; particle-steps per second of CPU time: the native engine's thread, the peer's process).\n",
+        "Measured with `{cmd}` ({} steps per phase). Particle-steps per second of CPU time (the \
+         native engine's calling thread, the peer's process; ratios native 1 thread / engine) and, \
+         for the native engine, of wall time (2 threads are judged on wall time, against 1 thread \
+         in the same invocation).\n",
         a.steps
     );
-    let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle | discharge | settle ratio native/engine | discharge ratio | peak RSS per particle |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread (wall) | peak RSS per particle |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let e3 = |x: Option<f64>| x.map_or_else(|| "-".to_string(), |v| format!("{v:.3e}"));
+    let ratio = |num: Option<f64>, den: Option<f64>| match (num, den) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
+        _ => "-".into(),
+    };
     for r in rows {
-        let native = rows
+        let one = rows
             .iter()
-            .find(|x| x.n == r.n && x.engine.starts_with("native"));
-        let ratio = |nat: f64, me: f64| {
-            if me > 0.0 {
-                format!("{:.2}", nat / me)
-            } else {
-                "-".into()
-            }
+            .find(|x| x.n == r.n && x.engine.starts_with("native (1 thread"));
+        let (rs, rd) = if r.engine.starts_with("native") {
+            ("-".into(), "-".into())
+        } else {
+            (
+                ratio(
+                    one.and_then(|o| o.t).map(|t| t.settle),
+                    r.t.map(|t| t.settle),
+                ),
+                ratio(
+                    one.and_then(|o| o.t).map(|t| t.discharge),
+                    r.t.map(|t| t.discharge),
+                ),
+            )
         };
-        let (rs, rd) = match native {
-            Some(nv) if !r.engine.starts_with("native") => (
-                ratio(nv.t.settle, r.t.settle),
-                ratio(nv.t.discharge, r.t.discharge),
+        let speedup = match (r.wall, one.and_then(|o| o.wall)) {
+            (Some(w), Some(o)) if !r.engine.starts_with("native (1 thread") => format!(
+                "{} / {}",
+                ratio(Some(w.settle), Some(o.settle)),
+                ratio(Some(w.discharge), Some(o.discharge))
             ),
-            _ => ("1".into(), "1".into()),
+            _ => "-".into(),
         };
         let mem = r
             .peak_rss_per_particle
@@ -314,13 +370,15 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             .unwrap_or_else(|| "-".into());
         let _ = writeln!(
             s,
-            "| {} | {:.2} | {:.2e} | {} | {:.3e} | {:.3e} | {rs} | {rd} | {mem} |",
+            "| {} | {:.2} | {:.2e} | {} | {} | {} | {rs} | {rd} | {} | {} | {speedup} | {mem} |",
             r.n,
             1e3 * r.radius,
             r.dt,
             r.engine,
-            r.t.settle,
-            r.t.discharge
+            e3(r.t.map(|t| t.settle)),
+            e3(r.t.map(|t| t.discharge)),
+            e3(r.wall.map(|t| t.settle)),
+            e3(r.wall.map(|t| t.discharge)),
         );
     }
     s

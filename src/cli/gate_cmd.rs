@@ -23,6 +23,10 @@ pub struct GateArgs {
     /// Tolerance of a new baseline, fraction of each metric's mean (with --update)
     #[arg(long)]
     pub margin: Option<f64>,
+    /// Re-run on this many native threads (1 or 2): with 2, the gate checks that the two-thread
+    /// engine is statistically equivalent to the (one-thread) baseline
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
     /// Write gate.md and gate.json here
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -69,7 +73,7 @@ fn run(a: &GateArgs) -> Result<i32> {
         );
         return Ok(0);
     }
-    let r = check(&a.baseline, a.scene.as_deref(), a.quiet)?;
+    let r = check(&a.baseline, a.scene.as_deref(), a.threads, a.quiet)?;
     let md = render(&r);
     print!("{md}");
     if let Some(dir) = &a.out {

@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// Run LIGGGHTS as an MPI job of N ranks (the domain split along the funnel's width)
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub mpi: usize,
+    /// Native engine threads, 1 or 2 (overrides the scene's parallel.threads; two threads agree
+    /// with one to round-off and statistically, not bit for bit)
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
@@ -71,8 +75,29 @@ pub struct FillArgs {
 
 /// Loads and resolves a scene.
 pub fn setup_of(scene: &Path) -> Result<Setup> {
-    let loaded = load_scene(scene)?;
+    setup_with_threads(scene, None)
+}
+
+/// The scene's setup, with `threads` (from `--threads`) in place of its parallel.threads.
+pub fn setup_with_threads(scene: &Path, threads: Option<usize>) -> Result<Setup> {
+    let loaded = with_threads(load_scene(scene)?, threads)?;
     Ok(Setup::new(&loaded)?)
+}
+
+/// `--threads N` applied to a loaded scene (checked as the scene field would be).
+pub fn with_threads(
+    mut loaded: crate::scene::LoadedScene,
+    threads: Option<usize>,
+) -> Result<crate::scene::LoadedScene> {
+    if let Some(t) = threads {
+        if !(1..=2).contains(&t) {
+            return Err(Error::Other(format!(
+                "--threads {t}: expected 1 or 2 (the calling thread plus at most one worker)"
+            )));
+        }
+        loaded.scene.parallel.threads = t;
+    }
+    Ok(loaded)
 }
 
 pub fn check(scene: &Path) -> Result<i32> {
@@ -120,7 +145,7 @@ pub fn native_summary(setup: &Setup, d: &DischargeRun, settle: Option<PhaseCost>
         fill: None,
         settle,
         discharge: d.cost,
-        threads: 1,
+        threads: setup.scene.parallel.threads,
         freshdem_version: crate::VERSION.into(),
         aging: d.aging.as_ref().and_then(|a| serde_json::to_value(a).ok()),
     }
@@ -185,7 +210,13 @@ pub fn run(a: RunArgs) -> Result<i32> {
             a.mpi
         )));
     }
-    let setup = setup_of(&a.scene)?;
+    if a.threads.is_some() && a.engine != EngineArg::Native {
+        return Err(Error::Other(
+            "--threads applies to the native engine (LIGGGHTS runs in parallel with --mpi N)"
+                .into(),
+        ));
+    }
+    let setup = setup_with_threads(&a.scene, a.threads)?;
     let n_mat = setup.scene.materials.len();
     // read the packing before creating anything, so bad input leaves nothing behind
     let given: Option<Vec<PackedParticle>> = match &a.packing {

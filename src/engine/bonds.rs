@@ -344,7 +344,7 @@ pub fn candidate_pairs(
     let mut q = p.clone();
     let mut nl = super::neighbour::NeighbourList::<()>::new((tol * rmax).max(1e-12 * rmax));
     let keep_all = vec![true; n];
-    nl.rebuild(&mut q, &keep_all);
+    nl.rebuild(&mut q, &keep_all, None);
     let order = nl.order.clone();
     let mut out: Vec<(u64, u64, usize, usize)> = Vec::new();
     for a in 0..q.len() {

@@ -3,8 +3,10 @@
 
 pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
+pub mod force_pass;
 pub mod neighbour;
 pub mod particles;
+pub mod team;
 pub mod walls;
 pub mod watchdog;
 pub mod world;

@@ -7,6 +7,7 @@
 //! At a rebuild the particles are first sorted by cell, which keeps neighbours close in memory.
 
 use super::particles::{Particles, ReorderScratch};
+use super::team::Team;
 use glam::DVec3;
 
 /// Cell grid over the particles' bounding box; cells hold contiguous index ranges once the
@@ -141,7 +142,7 @@ impl<A: PairFilter, B: PairFilter> PairFilter for BothFilters<'_, A, B> {
 /// Verlet half list in compressed rows: the neighbours of i are `nbr[row[i]..row[i+1]]`, all
 /// with index > i, and `hist[k]` is the contact history of pair k.
 #[derive(Debug)]
-pub struct NeighbourList<H: Copy + Default> {
+pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     /// Skin distance (m).
     pub skin: f64,
     pub row: Vec<u32>,
@@ -156,9 +157,11 @@ pub struct NeighbourList<H: Copy + Default> {
     pub order: Vec<u32>,
     reorder: ReorderScratch,
     pub rebuilds: u64,
+    /// Rows, neighbours and history of the second thread's half in a two-thread rebuild.
+    scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
 }
 
-impl<H: Copy + Default> NeighbourList<H> {
+impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
     pub fn new(skin: f64) -> Self {
         NeighbourList {
             skin,
@@ -173,7 +176,13 @@ impl<H: Copy + Default> NeighbourList<H> {
             order: Vec::new(),
             reorder: ReorderScratch::default(),
             rebuilds: 0,
+            scratch_b: (Vec::new(), Vec::new(), Vec::new()),
         }
+    }
+
+    /// Positions at the last build and the squared rebuild distance (skin/2)^2.
+    pub fn build_positions(&self) -> (&[DVec3], f64) {
+        (&self.pos_at_build, 0.25 * self.skin * self.skin)
     }
 
     /// True when some particle moved more than skin/2 since the last build.
@@ -190,16 +199,25 @@ impl<H: Copy + Default> NeighbourList<H> {
     /// Rebuilds the list. Particles with `keep[i] == false` are dropped; the rest are sorted by
     /// cell. Returns the map new index -> old index (`self.order`), which callers use to carry
     /// their own per-particle data along.
-    pub fn rebuild(&mut self, p: &mut Particles, keep: &[bool]) -> &[u32] {
-        self.rebuild_filtered(p, keep, &NoFilter)
+    pub fn rebuild(
+        &mut self,
+        p: &mut Particles,
+        keep: &[bool],
+        team: Option<(&Team, usize)>,
+    ) -> &[u32] {
+        self.rebuild_filtered(p, keep, &NoFilter, team)
     }
 
     /// [`Self::rebuild`] without the pairs `filter` excludes (bonds issue).
-    pub fn rebuild_filtered<F: PairFilter>(
+    /// With a `team` and a split point (the particle index where the second thread's rows
+    /// start, a hint for load balance), the pair scan runs on both threads; the list is the
+    /// same either way.
+    pub fn rebuild_filtered<F: PairFilter + Sync>(
         &mut self,
         p: &mut Particles,
         keep: &[bool],
         filter: &F,
+        team: Option<(&Team, usize)>,
     ) -> &[u32] {
         self.rebuilds += 1;
         let rmax = p.max_radius();
@@ -220,12 +238,81 @@ impl<H: Copy + Default> NeighbourList<H> {
         self.hist.clear();
         self.row.push(0);
         let n = p.len();
-        let g = &self.grid;
-        for i in 0..n {
-            let pi = p.pos[i];
-            let ri = p.radius[i];
+        let scan = RowScan {
+            grid: &self.grid,
+            pos: &p.pos,
+            radius: &p.radius,
+            order: &self.order,
+            old_row: &self.old_row,
+            old_nbr: &self.old_nbr,
+            old_hist: &self.old_hist,
+            skin: self.skin,
+            filter,
+        };
+        match team {
+            None => scan.rows(0..n, &mut self.row, &mut self.nbr, &mut self.hist),
+            Some((team, split)) => {
+                // performance issue: the two ranges' rows are scanned at once, the second
+                // into scratch rows that are appended (offsets shifted) afterwards
+                let m = split.min(n);
+                let b = &mut self.scratch_b;
+                b.0.clear();
+                b.0.push(0);
+                b.1.clear();
+                b.2.clear();
+                let (row, nbr, hist) = (&mut self.row, &mut self.nbr, &mut self.hist);
+                let (rb, nb, hb) = (&mut b.0, &mut b.1, &mut b.2);
+                let scan = &scan;
+                team.join(
+                    || scan.rows(0..m, row, nbr, hist),
+                    || scan.rows(m..n, rb, nb, hb),
+                );
+                let shift = self.nbr.len() as u32;
+                self.row.extend(b.0[1..].iter().map(|r| r + shift));
+                self.nbr.extend_from_slice(&b.1);
+                self.hist.extend_from_slice(&b.2);
+            }
+        }
+        self.pos_at_build.clear();
+        self.pos_at_build.extend_from_slice(&p.pos);
+        &self.order
+    }
+
+    pub fn pairs(&self) -> usize {
+        self.nbr.len()
+    }
+}
+
+/// What the pair scan of a rebuild reads; [`RowScan::rows`] builds the rows of a range.
+struct RowScan<'a, H, F> {
+    grid: &'a CellGrid,
+    pos: &'a [DVec3],
+    radius: &'a [f64],
+    order: &'a [u32],
+    old_row: &'a [u32],
+    old_nbr: &'a [u32],
+    old_hist: &'a [H],
+    skin: f64,
+    filter: &'a F,
+}
+
+impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
+    /// Appends the rows of particles `range`: their end offsets into `nbr` to `row`, their
+    /// neighbours to `nbr`, and the history carried over to `hist`.
+    fn rows(
+        &self,
+        range: std::ops::Range<usize>,
+        row: &mut Vec<u32>,
+        nbr: &mut Vec<u32>,
+        hist: &mut Vec<H>,
+    ) {
+        let g = self.grid;
+        for i in range {
+            let pi = self.pos[i];
+            let ri = self.radius[i];
             let c = g.coords(pi);
             let oi = self.order[i];
+            let row_start = nbr.len();
             for dz in -1i64..=1 {
                 let z = c[2] as i64 + dz;
                 if z < 0 || z >= g.dims[2] as i64 {
@@ -249,40 +336,26 @@ impl<H: Copy + Default> NeighbourList<H> {
                     // slices: no bounds checks in the distance loop; the filter is a
                     // zero-sized no-op unless bonds or clumps exclude pairs
                     let ri_skin = ri + self.skin;
-                    for (k, (pj, rj)) in p.pos[s..e].iter().zip(&p.radius[s..e]).enumerate() {
+                    for (k, (pj, rj)) in self.pos[s..e].iter().zip(&self.radius[s..e]).enumerate() {
                         let cut = ri_skin + rj;
                         if (pi - *pj).length_squared() < cut * cut {
-                            if filter.excluded(oi, self.order[s + k]) {
+                            if self.filter.excluded(oi, self.order[s + k]) {
                                 continue;
                             }
-                            self.nbr.push((s + k) as u32);
+                            nbr.push((s + k) as u32);
                         }
                     }
                 }
             }
             // rows are sorted by j so lookups at the next rebuild can stop early (they come out
             // of the cell scan in increasing order already; the sort only checks)
-            let s = *self.row.last().unwrap_or(&0) as usize;
-            sort_row(&mut self.nbr[s..]);
-            for &j in &self.nbr[s..] {
+            sort_row(&mut nbr[row_start..]);
+            for &j in &nbr[row_start..] {
                 let oj = self.order[j as usize];
-                self.hist.push(find_old(
-                    &self.old_row,
-                    &self.old_nbr,
-                    &self.old_hist,
-                    oi,
-                    oj,
-                ));
+                hist.push(find_old(self.old_row, self.old_nbr, self.old_hist, oi, oj));
             }
-            self.row.push(self.nbr.len() as u32);
+            row.push(nbr.len() as u32);
         }
-        self.pos_at_build.clear();
-        self.pos_at_build.extend_from_slice(&p.pos);
-        &self.order
-    }
-
-    pub fn pairs(&self) -> usize {
-        self.nbr.len()
     }
 }
 
@@ -374,7 +447,7 @@ mod tests {
         let skin = 0.005;
         let mut l = NeighbourList::<u64>::new(skin);
         let keep = vec![true; p.len()];
-        l.rebuild(&mut p, &keep);
+        l.rebuild(&mut p, &keep, None);
         assert_eq!(listed(&p, &l), brute(&p, skin));
         // tag every pair's history with a code of its ids, move a little, rebuild, check
         for i in 0..p.len() {
@@ -389,7 +462,7 @@ mod tests {
         let mut keep = vec![true; p.len()];
         keep[5] = false;
         let dropped = p.id[5];
-        l.rebuild(&mut p, &keep);
+        l.rebuild(&mut p, &keep, None);
         assert_eq!(p.len(), 799);
         assert!(!p.id.contains(&dropped));
         assert_eq!(listed(&p, &l), brute(&p, skin));
@@ -409,7 +482,7 @@ mod tests {
     fn rebuild_trigger_is_half_skin() {
         let mut p = cloud(10, 1);
         let mut l = NeighbourList::<()>::new(0.01);
-        l.rebuild(&mut p, &[true; 10]);
+        l.rebuild(&mut p, &[true; 10], None);
         p.pos[3].x += 0.0049;
         assert!(!l.needs_rebuild(&p.pos));
         p.pos[3].x += 0.0002;

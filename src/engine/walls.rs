@@ -51,8 +51,10 @@ pub struct WallSet<H: Copy + Default> {
     /// contacts of the current step, sorted by particle
     pub contacts: Vec<WallContact<H>>,
     prev: Vec<WallContact<H>>,
-    prev_cursor: usize,
     hits: Vec<WallHit>,
+    // the second thread's output and scratch in a split pass
+    contacts_b: Vec<WallContact<H>>,
+    hits_b: Vec<WallHit>,
     query: Vec<TriRef>,
     new_of_old: Vec<u32>,
 }
@@ -88,8 +90,9 @@ impl<H: Copy + Default> WallSet<H> {
             cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
-            prev_cursor: 0,
             hits: Vec::new(),
+            contacts_b: Vec::new(),
+            hits_b: Vec::new(),
             query: Vec::new(),
             new_of_old: Vec::new(),
         })
@@ -162,28 +165,112 @@ impl<H: Copy + Default> WallSet<H> {
         self.contacts.sort_by_key(|c| c.particle);
     }
 
+    /// Row offsets of the per-particle candidate triangle lists (for load balancing).
+    pub fn candidate_rows(&self) -> &[u32] {
+        &self.cand_row
+    }
+
     /// Starts a force pass: the contacts of the last step become the history source.
     pub fn begin_pass(&mut self) {
         std::mem::swap(&mut self.contacts, &mut self.prev);
         self.contacts.clear();
-        self.prev_cursor = 0;
     }
 
+    /// The whole pass on one thread (after [`Self::begin_pass`]).
+    pub fn pass(&mut self) -> (WallGeom<'_>, WallPass<'_, H>) {
+        let geom = WallGeom {
+            meshes: &self.meshes,
+            mesh_active: &self.mesh_active,
+            group_offset: &self.group_offset,
+            has_grid: self.grid.is_some(),
+            planes: &self.planes,
+            cand_row: &self.cand_row,
+            cand: &self.cand,
+        };
+        let pass = WallPass {
+            prev: &self.prev,
+            cursor: 0,
+            out: &mut self.contacts,
+            hits: &mut self.hits,
+        };
+        (geom, pass)
+    }
+
+    /// The pass split between two threads: particles `< at` and `>= at` (after
+    /// [`Self::begin_pass`]; call [`Self::end_split`] when both are done).
+    pub fn split_pass(&mut self, at: usize) -> (WallGeom<'_>, WallPass<'_, H>, WallPass<'_, H>) {
+        let cut = self.prev.partition_point(|c| (c.particle as usize) < at);
+        let (prev_a, prev_b) = self.prev.split_at(cut);
+        self.contacts_b.clear();
+        let geom = WallGeom {
+            meshes: &self.meshes,
+            mesh_active: &self.mesh_active,
+            group_offset: &self.group_offset,
+            has_grid: self.grid.is_some(),
+            planes: &self.planes,
+            cand_row: &self.cand_row,
+            cand: &self.cand,
+        };
+        let a = WallPass {
+            prev: prev_a,
+            cursor: 0,
+            out: &mut self.contacts,
+            hits: &mut self.hits,
+        };
+        let b = WallPass {
+            prev: prev_b,
+            cursor: 0,
+            out: &mut self.contacts_b,
+            hits: &mut self.hits_b,
+        };
+        (geom, a, b)
+    }
+
+    /// Joins the second thread's contacts after the first's: the list stays sorted by particle,
+    /// exactly as a one-thread pass leaves it.
+    pub fn end_split(&mut self) {
+        self.contacts.extend_from_slice(&self.contacts_b);
+        self.contacts_b.clear();
+    }
+}
+
+/// What a force pass over the walls reads, shared by the threads.
+pub struct WallGeom<'a> {
+    meshes: &'a [TriMesh],
+    mesh_active: &'a [bool],
+    group_offset: &'a [u32],
+    has_grid: bool,
+    planes: &'a [Plane],
+    cand_row: &'a [u32],
+    cand: &'a [TriRef],
+}
+
+/// One thread's share of a force pass: its particles in increasing order, the contacts of the
+/// last step from its first particle on (`prev`), and where its contacts go (`out`).
+pub struct WallPass<'a, H> {
+    prev: &'a [WallContact<H>],
+    cursor: usize,
+    out: &'a mut Vec<WallContact<H>>,
+    hits: &'a mut Vec<WallHit>,
+}
+
+impl<H: Copy + Default> WallPass<'_, H> {
     /// Contacts of particle `i` (called for i in increasing order within a pass), with the
     /// history each had at the last step. `f` evaluates the law and may update the history.
     #[inline]
     pub fn for_each_contact(
         &mut self,
+        g: &WallGeom<'_>,
         i: usize,
         center: DVec3,
         radius: f64,
         mut f: impl FnMut(&WallTouch, &mut H),
     ) {
         let i32_ = i as u32;
-        while self.prev_cursor < self.prev.len() && self.prev[self.prev_cursor].particle < i32_ {
-            self.prev_cursor += 1;
+        while self.cursor < self.prev.len() && self.prev[self.cursor].particle < i32_ {
+            self.cursor += 1;
         }
-        let prev_start = self.prev_cursor;
+        let prev_start = self.cursor;
         let mut prev_end = prev_start;
         while prev_end < self.prev.len() && self.prev[prev_end].particle == i32_ {
             prev_end += 1;
@@ -204,30 +291,24 @@ impl<H: Copy + Default> WallSet<H> {
                 });
             };
         let prev = &self.prev[prev_start..prev_end];
-        if let Some(_grid) = self.grid.as_ref() {
-            let (s, e) = (self.cand_row[i] as usize, self.cand_row[i + 1] as usize);
+        if g.has_grid {
+            let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
             if s < e {
-                sphere_mesh_contacts(
-                    center,
-                    radius,
-                    &self.meshes,
-                    &self.cand[s..e],
-                    &mut self.hits,
-                );
-                for h in &self.hits {
-                    if !self.mesh_active[h.mesh as usize] {
+                sphere_mesh_contacts(center, radius, g.meshes, &g.cand[s..e], self.hits);
+                for h in self.hits.iter() {
+                    if !g.mesh_active[h.mesh as usize] {
                         continue;
                     }
                     let t = WallTouch {
-                        key: self.group_offset[h.mesh as usize] + h.group,
+                        key: g.group_offset[h.mesh as usize] + h.group,
                         normal: h.normal,
                         overlap: h.overlap,
                     };
-                    touches(t, &mut self.contacts, prev);
+                    touches(t, self.out, prev);
                 }
             }
         }
-        for (k, pl) in self.planes.iter().enumerate() {
+        for (k, pl) in g.planes.iter().enumerate() {
             if !pl.active {
                 continue;
             }
@@ -238,9 +319,9 @@ impl<H: Copy + Default> WallSet<H> {
                     normal: pl.normal,
                     overlap: radius - d,
                 };
-                touches(t, &mut self.contacts, prev);
+                touches(t, self.out, prev);
             }
         }
-        self.prev_cursor = prev_end;
+        self.cursor = prev_end;
     }
 }

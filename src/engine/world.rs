@@ -14,10 +14,14 @@
 
 use super::bonds::BondSet; // bonds issue
 use super::clumps::ClumpSet; // bonds issue
+use super::force_pass::{
+    balanced_split, run_pass, touching_prefix, PassInput, PassOutput, PassRows,
+};
 use super::neighbour::{BothFilters, NeighbourList};
 use super::particles::{Particles, Sphere};
+use super::team::Team;
 use super::walls::WallSet;
-use crate::laws::{ContactKinematics, ContactLaw, HistOf, NormalLaw, PropTable};
+use crate::laws::{ContactLaw, HistOf, NormalLaw, PropTable};
 
 use glam::DVec3;
 
@@ -66,6 +70,60 @@ pub struct World<M: ContactLaw> {
     // bonds issue: the bond and clump stages, absent unless the scene calls for them
     pub bonds: Option<BondSet>,
     pub clumps: Option<ClumpSet>,
+    // performance issue: the second thread, where the particles are split between the two,
+    // and the first thread's forces on the second's particles
+    team: Option<Team>,
+    split: usize,
+    spill_force: Vec<DVec3>,
+    spill_torque: Vec<DVec3>,
+    contacts_prefix: Vec<u32>,
+}
+
+/// What a kick reads.
+struct KickInput<'a> {
+    force: &'a [DVec3],
+    torque: &'a [DVec3],
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+}
+
+/// Half kick and drift of spheres `lo..lo + vel.len()`; true if one moved more than
+/// sqrt(lim2) from its position at the last list build.
+#[allow(clippy::too_many_arguments)]
+fn kick_drift_range(
+    k: &KickInput<'_>,
+    lo: usize,
+    vel: &mut [DVec3],
+    omega: &mut [DVec3],
+    pos: &mut [DVec3],
+    built: &[DVec3],
+    h: f64,
+    dt: f64,
+    lim2: f64,
+) -> bool {
+    let mut moved = false;
+    for (a, ((v, w), x)) in vel
+        .iter_mut()
+        .zip(omega.iter_mut())
+        .zip(pos.iter_mut())
+        .enumerate()
+    {
+        let i = lo + a;
+        *v += k.force[i] * (h * k.inv_mass[i]);
+        *w += k.torque[i] * (h * k.inv_inertia[i]);
+        *x += *v * dt;
+        moved |= (*x - built[i]).length_squared() > lim2;
+    }
+    moved
+}
+
+/// Half kick of spheres `lo..lo + vel.len()`.
+fn kick_range(k: &KickInput<'_>, lo: usize, vel: &mut [DVec3], omega: &mut [DVec3], h: f64) {
+    for (a, (v, w)) in vel.iter_mut().zip(omega.iter_mut()).enumerate() {
+        let i = lo + a;
+        *v += k.force[i] * (h * k.inv_mass[i]);
+        *w += k.torque[i] * (h * k.inv_inertia[i]);
+    }
 }
 
 /// Discharged particles are dropped at the next rebuild, or after this many steps.
@@ -101,6 +159,11 @@ impl<M: ContactLaw> World<M> {
             dead_waiting: 0,
             bonds: None,
             clumps: None,
+            team: None,
+            split: 0,
+            spill_force: Vec::new(),
+            spill_torque: Vec::new(),
+            contacts_prefix: Vec::new(),
         };
         w.rebuild();
         w.compute_forces();
@@ -111,17 +174,11 @@ impl<M: ContactLaw> World<M> {
     pub fn step(&mut self) {
         let dt = self.dt;
         let h = 0.5 * dt;
-        // 1. half kick and drift
-        {
-            let p = &mut self.particles;
-            for i in 0..p.len() {
-                p.vel[i] += p.force[i] * (h * p.inv_mass[i]);
-                p.omega[i] += p.torque[i] * (h * p.inv_inertia[i]);
-                p.pos[i] += p.vel[i] * dt;
-            }
-        }
+        // 1. half kick and drift; the drift also tells whether a particle left its skin
+        let mut moved = self.kick_drift(h, dt);
         if let Some(c) = self.clumps.as_mut() {
             c.kick_drift(h, dt, &mut self.particles); // bonds issue: rigid bodies
+            moved = self.nlist.needs_rebuild(&self.particles.pos);
         }
         // 2. sink
         let t_new = self.time + dt;
@@ -160,25 +217,85 @@ impl<M: ContactLaw> World<M> {
         }
         // 3. neighbours (bonds issue: also when YADE-mode bonds released pairs)
         let released = self.bonds.as_ref().is_some_and(|b| b.release_pending);
-        if released
-            || self.dead_waiting > MAX_DEAD_WAIT
-            || self.nlist.needs_rebuild(&self.particles.pos)
-        {
+        if released || self.dead_waiting > MAX_DEAD_WAIT || moved {
             self.rebuild();
         }
         // 4. forces
         self.compute_forces();
         // 5. second half kick
-        let p = &mut self.particles;
-        for i in 0..p.len() {
-            p.vel[i] += p.force[i] * (h * p.inv_mass[i]);
-            p.omega[i] += p.torque[i] * (h * p.inv_inertia[i]);
-        }
+        self.kick(h);
         if let Some(c) = self.clumps.as_mut() {
             c.kick(h, &mut self.particles); // bonds issue
         }
         self.time = t_new;
         self.steps += 1;
+    }
+
+    /// First half kick and drift of every sphere (velocity Verlet, as LIGGGHTS
+    /// `fix nve/sphere`): v += F/m dt/2, omega += T/I dt/2, x += v dt. Returns true when a
+    /// sphere has moved more than skin/2 since the last list build.
+    fn kick_drift(&mut self, h: f64, dt: f64) -> bool {
+        let p = &mut self.particles;
+        let (built, lim2) = self.nlist.build_positions();
+        if built.len() != p.pos.len() {
+            return true;
+        }
+        let k = KickInput {
+            force: &p.force,
+            torque: &p.torque,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+        };
+        match self.team.as_ref() {
+            None => kick_drift_range(
+                &k,
+                0,
+                &mut p.vel,
+                &mut p.omega,
+                &mut p.pos,
+                built,
+                h,
+                dt,
+                lim2,
+            ),
+            Some(team) => {
+                let m = self.split.min(p.pos.len());
+                let (va, vb) = p.vel.split_at_mut(m);
+                let (wa, wb) = p.omega.split_at_mut(m);
+                let (xa, xb) = p.pos.split_at_mut(m);
+                let (mut a, mut b) = (false, false);
+                let k = &k;
+                team.join(
+                    || a = kick_drift_range(k, 0, va, wa, xa, built, h, dt, lim2),
+                    || b = kick_drift_range(k, m, vb, wb, xb, built, h, dt, lim2),
+                );
+                a || b
+            }
+        }
+    }
+
+    /// Second half kick: v += F/m dt/2, omega += T/I dt/2.
+    fn kick(&mut self, h: f64) {
+        let p = &mut self.particles;
+        let k = KickInput {
+            force: &p.force,
+            torque: &p.torque,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+        };
+        match self.team.as_ref() {
+            None => kick_range(&k, 0, &mut p.vel, &mut p.omega, h),
+            Some(team) => {
+                let m = self.split.min(p.pos.len());
+                let (va, vb) = p.vel.split_at_mut(m);
+                let (wa, wb) = p.omega.split_at_mut(m);
+                let k = &k;
+                team.join(
+                    || kick_range(k, 0, va, wa, h),
+                    || kick_range(k, m, vb, wb, h),
+                );
+            }
+        }
     }
 
     /// Rebuilds neighbour and wall candidate lists, dropping discharged particles.
@@ -195,21 +312,24 @@ impl<M: ContactLaw> World<M> {
             }
             _ => false,
         };
+        // the force pass's split as the hint: particles move little between rebuilds
+        let team = self.team.as_ref().map(|t| (t, self.split));
         let order = match (self.clumps.as_ref(), self.bonds.as_ref(), excl_bonds) {
             (Some(c), Some(b), true) => self.nlist.rebuild_filtered(
                 &mut self.particles,
                 &self.alive,
                 &BothFilters(&c.filter(), &b.filter()),
+                team,
             ),
             (None, Some(b), true) => {
                 self.nlist
-                    .rebuild_filtered(&mut self.particles, &self.alive, &b.filter())
+                    .rebuild_filtered(&mut self.particles, &self.alive, &b.filter(), team)
             }
             (Some(c), _, _) => {
                 self.nlist
-                    .rebuild_filtered(&mut self.particles, &self.alive, &c.filter())
+                    .rebuild_filtered(&mut self.particles, &self.alive, &c.filter(), team)
             }
-            _ => self.nlist.rebuild(&mut self.particles, &self.alive),
+            _ => self.nlist.rebuild(&mut self.particles, &self.alive, team),
         };
         self.walls.rebuild(
             &self.particles.pos,
@@ -227,6 +347,9 @@ impl<M: ContactLaw> World<M> {
         self.alive.clear();
         self.alive.resize(self.particles.len(), true);
         self.dead_waiting = 0;
+        if self.team.is_some() {
+            self.split = self.rebalance();
+        }
     }
 
     /// Removes the gate walls and rebuilds the wall candidate lists; bonds with
@@ -241,93 +364,155 @@ impl<M: ContactLaw> World<M> {
         }
     }
 
-    /// Body forces, then every contact.
+    /// Body forces, then every contact (on one thread, or split between the two threads of
+    /// the team, see [`super::force_pass`]), then the bond and clump stages.
     pub fn compute_forces(&mut self) {
-        let dt = self.dt;
-        let g = self.gravity;
         let law = self.law;
         let p = &mut self.particles;
-        for i in 0..p.len() {
-            p.force[i] = g * p.mass[i];
-            p.torque[i] = DVec3::ZERO;
-        }
-        // particle–particle
+        let inp = PassInput {
+            pos: &p.pos,
+            vel: &p.vel,
+            omega: &p.omega,
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            gravity: self.gravity,
+            dt: self.dt,
+        };
         let nl = &mut self.nlist;
-        for i in 0..p.len() {
-            let (s, e) = (nl.row[i] as usize, nl.row[i + 1] as usize);
-            if s == e {
-                continue;
+        self.walls.begin_pass();
+        match self.team.as_ref() {
+            None => {
+                let (geom, mut pass) = self.walls.pass();
+                let mut out = PassOutput {
+                    lo: 0,
+                    force: &mut p.force,
+                    torque: &mut p.torque,
+                    spill_force: &mut [],
+                    spill_torque: &mut [],
+                    spill_used: 0,
+                };
+                let rows = PassRows {
+                    row: &nl.row,
+                    nbr: &nl.nbr,
+                    hist: &mut nl.hist,
+                };
+                run_pass::<M, false>(&law, &self.props, &inp, rows, (&geom, &mut pass), &mut out);
             }
-            let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
-            let mat_i = p.material[i] as usize;
-            for k in s..e {
-                let j = nl.nbr[k] as usize;
-                let d = xi - p.pos[j];
-                let rj = p.radius[j];
-                let rs = ri + rj;
-                let dist2 = d.length_squared();
-                if dist2 >= rs * rs {
-                    // not touching: a new contact starts without history (LIGGGHTS)
-                    nl.hist[k] = Default::default();
-                    continue;
+            Some(team) => {
+                let n = p.pos.len();
+                let m = self.split.min(n);
+                self.spill_force.resize(n - m, DVec3::ZERO);
+                self.spill_torque.resize(n - m, DVec3::ZERO);
+                let (fa, fb) = p.force.split_at_mut(m);
+                let (ta, tb) = p.torque.split_at_mut(m);
+                let (ha, hb) = nl.hist.split_at_mut(nl.row[m] as usize);
+                let (geom, mut pass_a, mut pass_b) = self.walls.split_pass(m);
+                let props = &self.props;
+                let (row, nbr) = (&nl.row[..], &nl.nbr[..]);
+                let mut out_a = PassOutput {
+                    lo: 0,
+                    force: fa,
+                    torque: ta,
+                    spill_force: &mut self.spill_force,
+                    spill_torque: &mut self.spill_torque,
+                    spill_used: 0,
+                };
+                let mut out_b = PassOutput {
+                    lo: m,
+                    force: fb,
+                    torque: tb,
+                    spill_force: &mut [],
+                    spill_torque: &mut [],
+                    spill_used: 0,
+                };
+                let (inp, geom) = (&inp, &geom);
+                team.join(
+                    || {
+                        let rows = PassRows { row, nbr, hist: ha };
+                        run_pass::<M, true>(&law, props, inp, rows, (geom, &mut pass_a), &mut out_a)
+                    },
+                    || {
+                        let rows = PassRows { row, nbr, hist: hb };
+                        run_pass::<M, false>(
+                            &law,
+                            props,
+                            inp,
+                            rows,
+                            (geom, &mut pass_b),
+                            &mut out_b,
+                        )
+                    },
+                );
+                // forces of the first range's rows on the second range's particles, in order
+                let used = out_a.spill_used;
+                for s in 0..used {
+                    p.force[m + s] += std::mem::take(&mut self.spill_force[s]);
+                    p.torque[m + s] += std::mem::take(&mut self.spill_torque[s]);
                 }
-                let dist = dist2.sqrt();
-                let delta = rs - dist;
-                let mj = p.mass[j];
-                let kin = ContactKinematics {
-                    n: d / dist,
-                    delta,
-                    r_eff: ri * rj / rs,
-                    m_eff: mi * mj / (mi + mj),
-                    v_rel: p.vel[i] - p.vel[j],
-                    c_i: ri - 0.5 * delta,
-                    c_j: rj - 0.5 * delta,
-                    omega_i: p.omega[i],
-                    omega_j: p.omega[j],
-                };
-                let props = self.props.pair(mat_i, p.material[j] as usize);
-                let r = law.contact(props, &kin, &mut nl.hist[k], dt);
-                p.force[i] += r.force_i;
-                p.force[j] -= r.force_i;
-                p.torque[i] += r.torque_i;
-                p.torque[j] += r.torque_j;
+                self.walls.end_split();
             }
-        }
-        // particle–wall
-        let walls = &mut self.walls;
-        let props = &self.props;
-        walls.begin_pass();
-        for i in 0..p.len() {
-            let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
-            let (vi, wi) = (p.vel[i], p.omega[i]);
-            let wp = props.wall(p.material[i] as usize);
-            let mut f = DVec3::ZERO;
-            let mut t = DVec3::ZERO;
-            walls.for_each_contact(i, xi, ri, |touch, hist| {
-                let kin = ContactKinematics {
-                    n: touch.normal,
-                    delta: touch.overlap,
-                    r_eff: ri,
-                    m_eff: mi,
-                    v_rel: vi,
-                    c_i: ri - 0.5 * touch.overlap,
-                    c_j: 0.0,
-                    omega_i: wi,
-                    omega_j: DVec3::ZERO,
-                };
-                let r = law.contact(wp, &kin, hist, dt);
-                f += r.force_i;
-                t += r.torque_i;
-            });
-            p.force[i] += f;
-            p.torque[i] += t;
         }
         // bonds issue: bond forces, then clump bodies gather their members' forces
         if let Some(b) = self.bonds.as_mut() {
-            b.forces(p, dt, self.time + dt);
+            b.forces(p, self.dt, self.time + self.dt);
         }
         if let Some(c) = self.clumps.as_mut() {
-            c.gather(p, g);
+            c.gather(p, self.gravity);
+        }
+    }
+
+    /// Runs the force pass on `threads` threads (1 or 2). With 2, a worker thread is started
+    /// and the particles are split anew at every neighbour-list rebuild; results agree with one
+    /// thread to round-off, not bit for bit (see [`super::force_pass`]).
+    pub fn set_threads(&mut self, threads: usize) -> std::io::Result<()> {
+        match threads {
+            1 => self.team = None,
+            2 => {
+                if self.team.is_none() {
+                    self.team = Some(Team::new()?);
+                }
+                self.split = self.rebalance();
+            }
+            _ => {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    format!("threads = {threads}: the engine runs on 1 or 2 threads"),
+                ))
+            }
+        }
+        Ok(())
+    }
+
+    /// Splits the particles between the two threads by the cost of their rows (see
+    /// [`balanced_split`]); done at every list rebuild.
+    fn rebalance(&mut self) -> usize {
+        let p = &self.particles;
+        touching_prefix(
+            &p.pos,
+            &p.radius,
+            &self.nlist.row,
+            &self.nlist.nbr,
+            &mut self.contacts_prefix,
+        );
+        balanced_split(
+            &self.nlist.row,
+            &self.contacts_prefix,
+            self.walls.candidate_rows(),
+        )
+    }
+
+    /// Index of the first particle of the second thread's range (two threads only).
+    pub fn thread_split(&self) -> Option<usize> {
+        self.team.as_ref().map(|_| self.split)
+    }
+
+    /// Threads the force pass runs on.
+    pub fn threads(&self) -> usize {
+        if self.team.is_some() {
+            2
+        } else {
+            1
         }
     }
 

@@ -127,6 +127,9 @@ pub fn build_world_with<M: ContactLaw>(
         setup.sink_z,
     );
     super::bodies::attach(setup, &mut world, groups)?;
+    world
+        .set_threads(setup.scene.parallel.threads)
+        .map_err(|e| crate::error::Error::Other(format!("cannot start the worker thread: {e}")))?;
     Ok(world)
 }
 

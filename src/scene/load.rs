@@ -464,6 +464,15 @@ fn check_fields(s: &LoadedScene) -> Vec<SceneError> {
             ),
         );
     }
+    if !(1..=2).contains(&sc.parallel.threads) {
+        bad(
+            "parallel.threads",
+            format!(
+                "expected 1 or 2 threads (the engine's team is the calling thread plus at most one worker), got {}",
+                sc.parallel.threads
+            ),
+        );
+    }
     let w = &sc.watchdog;
     if !(w.max_overlap_fraction > 0.0 && w.max_overlap_fraction <= 1.0) {
         bad(

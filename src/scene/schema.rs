@@ -46,6 +46,10 @@ pub struct Scene {
     /// (Skipped when absent, so zero-age scene hashes are unchanged.)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub aging: Option<super::aging_schema::AgingSpec>,
+    /// Threads of the native engine (performance issue). Not physics, but two threads sum the
+    /// contact forces in another order, so a non-default value enters the scene hash.
+    #[serde(default, skip_serializing_if = "ParallelSpec::is_default")]
+    pub parallel: ParallelSpec,
 }
 
 /// An effect a scene may call for.
@@ -397,6 +401,33 @@ fn d_skin() -> f64 {
 impl Default for NeighbourSpec {
     fn default() -> Self {
         NeighbourSpec { skin: d_skin() }
+    }
+}
+
+/// How the native engine uses the machine.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ParallelSpec {
+    /// 1, or 2 for the calling thread plus one spinning worker (`engine::team`).
+    #[serde(default = "d_threads")]
+    pub threads: usize,
+}
+
+fn d_threads() -> usize {
+    1
+}
+
+impl Default for ParallelSpec {
+    fn default() -> Self {
+        ParallelSpec {
+            threads: d_threads(),
+        }
+    }
+}
+
+impl ParallelSpec {
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
     }
 }
 

@@ -1,0 +1,244 @@
+//! The force pass over a range of particles: body forces, the particle–particle contacts of
+//! their rows of the half list, and their wall contacts. One thread runs it over all particles;
+//! two threads run it over two ranges at once ([`super::world::World::set_threads`]).
+//!
+//! Splitting a half list: a row i holds pairs (i, j) with j > i, so the thread that owns rows
+//! `lo..hi` also produces forces on particles j >= hi, which the next thread owns. Those go into
+//! the thread's *spill* buffer (indexed j - hi) and are added after both threads are done, in
+//! a fixed order. A two-thread run is therefore deterministic, but its sums are taken in another
+//! order than a one-thread run's: the two agree to round-off per step and statistically over a
+//! run, not bit for bit.
+
+use super::walls::{WallGeom, WallPass};
+use crate::laws::{ContactKinematics, ContactLaw, HistOf, PropTable};
+use glam::DVec3;
+
+/// The particle state a force pass reads.
+pub struct PassInput<'a> {
+    pub pos: &'a [DVec3],
+    pub vel: &'a [DVec3],
+    pub omega: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub mass: &'a [f64],
+    pub material: &'a [u16],
+    pub gravity: DVec3,
+    pub dt: f64,
+}
+
+/// Where a pass over particles `lo..lo + force.len()` writes: its own particles' force and
+/// torque, and (with `SPILL`) the spill buffers for the particles after its range.
+pub struct PassOutput<'a> {
+    pub lo: usize,
+    pub force: &'a mut [DVec3],
+    pub torque: &'a mut [DVec3],
+    pub spill_force: &'a mut [DVec3],
+    pub spill_torque: &'a mut [DVec3],
+    /// One past the highest spill index written (the reduction stops there).
+    pub spill_used: usize,
+}
+
+/// The list rows of the pass: `row[i]..row[i+1]` index `nbr`; `hist` is the history slice
+/// starting at `row[lo]`.
+pub struct PassRows<'a, H> {
+    pub row: &'a [u32],
+    pub nbr: &'a [u32],
+    pub hist: &'a mut [H],
+}
+
+/// Body forces, then pair contacts, then wall contacts, of the particles of `out`'s range.
+/// With `SPILL = false` the range must run to the last particle (no j lies beyond it).
+#[inline(never)]
+pub fn run_pass<M: ContactLaw, const SPILL: bool>(
+    law: &M,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    rows: PassRows<'_, HistOf<M>>,
+    walls: (&WallGeom<'_>, &mut WallPass<'_, HistOf<M>>),
+    out: &mut PassOutput<'_>,
+) {
+    let lo = out.lo;
+    let hi = lo + out.force.len();
+    let dt = inp.dt;
+    for (k, i) in (lo..hi).enumerate() {
+        out.force[k] = inp.gravity * inp.mass[i];
+        out.torque[k] = DVec3::ZERO;
+    }
+    // particle–particle
+    let hist_base = rows.row[lo] as usize;
+    for i in lo..hi {
+        let (s, e) = (rows.row[i] as usize, rows.row[i + 1] as usize);
+        if s == e {
+            continue;
+        }
+        let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
+        let mat_i = inp.material[i] as usize;
+        for k in s..e {
+            let j = rows.nbr[k] as usize;
+            let d = xi - inp.pos[j];
+            let rj = inp.radius[j];
+            let rs = ri + rj;
+            let dist2 = d.length_squared();
+            let hist = &mut rows.hist[k - hist_base];
+            if dist2 >= rs * rs {
+                // not touching: a new contact starts without history (LIGGGHTS)
+                *hist = Default::default();
+                continue;
+            }
+            let dist = dist2.sqrt();
+            let delta = rs - dist;
+            let mj = inp.mass[j];
+            let kin = ContactKinematics {
+                n: d / dist,
+                delta,
+                r_eff: ri * rj / rs,
+                m_eff: mi * mj / (mi + mj),
+                v_rel: inp.vel[i] - inp.vel[j],
+                c_i: ri - 0.5 * delta,
+                c_j: rj - 0.5 * delta,
+                omega_i: inp.omega[i],
+                omega_j: inp.omega[j],
+            };
+            let pp = props.pair(mat_i, inp.material[j] as usize);
+            let r = law.contact(pp, &kin, hist, dt);
+            out.force[i - lo] += r.force_i;
+            out.torque[i - lo] += r.torque_i;
+            if SPILL && j >= hi {
+                let s = j - hi;
+                out.spill_force[s] -= r.force_i;
+                out.spill_torque[s] += r.torque_j;
+                out.spill_used = out.spill_used.max(s + 1);
+            } else {
+                out.force[j - lo] -= r.force_i;
+                out.torque[j - lo] += r.torque_j;
+            }
+        }
+    }
+    // particle–wall
+    let (geom, pass) = walls;
+    for i in lo..hi {
+        let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
+        let (vi, wi) = (inp.vel[i], inp.omega[i]);
+        let wp = props.wall(inp.material[i] as usize);
+        let mut f = DVec3::ZERO;
+        let mut t = DVec3::ZERO;
+        pass.for_each_contact(geom, i, xi, ri, |touch, hist| {
+            let kin = ContactKinematics {
+                n: touch.normal,
+                delta: touch.overlap,
+                r_eff: ri,
+                m_eff: mi,
+                v_rel: vi,
+                c_i: ri - 0.5 * touch.overlap,
+                c_j: 0.0,
+                omega_i: wi,
+                omega_j: DVec3::ZERO,
+            };
+            let r = law.contact(wp, &kin, hist, dt);
+            f += r.force_i;
+            t += r.torque_i;
+        });
+        out.force[i - lo] += f;
+        out.torque[i - lo] += t;
+    }
+}
+
+/// Relative costs of the parts of a force pass, measured on the default funnel (perf): a list
+/// entry whose pair does not touch, a contact, a wall candidate triangle, and the per-particle
+/// work (body force, kicks).
+const COST_ENTRY: u64 = 1;
+const COST_CONTACT: u64 = 12;
+const COST_WALL_CANDIDATE: u64 = 4;
+const COST_PARTICLE: u64 = 3;
+
+/// Where to split the particles between two threads so that each gets about half of the work.
+/// `cum_entries`, `cum_contacts` and `cum_walls` are prefix sums over the particles (length
+/// n + 1) of their list entries, touching pairs and wall candidates (`cum_walls` may be empty).
+/// Deterministic: it depends on the state only, not on timings.
+pub fn balanced_split(cum_entries: &[u32], cum_contacts: &[u32], cum_walls: &[u32]) -> usize {
+    let n = cum_entries.len().saturating_sub(1);
+    let walls = cum_walls.len() == cum_entries.len();
+    let contacts = cum_contacts.len() == cum_entries.len();
+    let cost = |i: usize| {
+        COST_ENTRY * cum_entries[i] as u64
+            + COST_PARTICLE * i as u64
+            + if contacts {
+                COST_CONTACT * cum_contacts[i] as u64
+            } else {
+                0
+            }
+            + if walls {
+                COST_WALL_CANDIDATE * cum_walls[i] as u64
+            } else {
+                0
+            }
+    };
+    let half = cost(n) / 2;
+    // cost is increasing in i: binary search for the first i with cost(i) >= half
+    let (mut a, mut b) = (0usize, n);
+    while a < b {
+        let m = (a + b) / 2;
+        if cost(m) < half {
+            a = m + 1;
+        } else {
+            b = m;
+        }
+    }
+    a
+}
+
+/// Prefix sums of the touching pairs per row of the half list (into `out`, length n + 1).
+pub fn touching_prefix(
+    pos: &[DVec3],
+    radius: &[f64],
+    row: &[u32],
+    nbr: &[u32],
+    out: &mut Vec<u32>,
+) {
+    out.clear();
+    out.push(0);
+    let mut total = 0u32;
+    for i in 0..row.len().saturating_sub(1) {
+        for &j in &nbr[row[i] as usize..row[i + 1] as usize] {
+            let rs = radius[i] + radius[j as usize];
+            total += ((pos[i] - pos[j as usize]).length_squared() < rs * rs) as u32;
+        }
+        out.push(total);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn touching_prefix_counts_overlaps() {
+        // three spheres of radius 1 on a line at 0, 1.5, 5: pair (0,1) touches, (1,2) does not
+        let pos = [DVec3::ZERO, DVec3::X * 1.5, DVec3::X * 5.0];
+        let radius = [1.0; 3];
+        let row = [0, 1, 2, 2];
+        let nbr = [1, 2];
+        let mut out = Vec::new();
+        touching_prefix(&pos, &radius, &row, &nbr, &mut out);
+        assert_eq!(out, vec![0, 1, 1, 1]);
+    }
+
+    #[test]
+    fn split_balances_entries_and_particles() {
+        // 4 particles with 10, 0, 0, 0 entries: cumulative cost 0, 13, 16, 19, 22 -> half is 11,
+        // first reached after particle 0
+        let row = [0, 10, 10, 10, 10];
+        assert_eq!(balanced_split(&row, &[], &[]), 1);
+        // uniform rows split in the middle
+        let row: Vec<u32> = (0..=100).map(|i| 5 * i).collect();
+        assert_eq!(balanced_split(&row, &[], &[]), 50);
+        assert_eq!(balanced_split(&[0], &[], &[]), 0);
+        // wall candidates on the first 10 particles move the split down: cost(i) =
+        // 8 i + 80 min(i, 10), total 1600, half 800 first reached at i = 10 (cost(9) = 792)
+        let wall: Vec<u32> = (0..=100u32).map(|i| 20 * i.min(10)).collect();
+        assert_eq!(balanced_split(&row, &[], &wall), 10);
+        // contacts on the last 50 particles only move it up: cost(i) = 8 i + 12 max(i-50, 0),
+        // total 1400, half 700 at 8 i + 12 (i - 50) = 700 -> i = 65
+        let contacts: Vec<u32> = (0..=100u32).map(|i| i.saturating_sub(50)).collect();
+        assert_eq!(balanced_split(&row, &contacts, &[]), 65);
+    }
+}
