@@ -10,6 +10,7 @@
 
 use super::run_cmd::setup_of;
 use super::DEFAULT_SCENE;
+use crate::engine::World;
 use crate::engine::{Sphere, Watchdog};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
@@ -24,7 +25,7 @@ use crate::scene::{load_scene, Setup};
 use clap::Args;
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -54,6 +55,23 @@ pub struct BenchArgs {
     pub effects: Option<Vec<PathBuf>>,
 }
 
+/// What the native timing gives.
+struct NativeTimes {
+    cpu: Throughput,
+    wall: Throughput,
+    /// One thread only: the full step and the step without the optional effect stages, timed
+    /// in alternation (CPU throughput).
+    compiled_out: Option<(Throughput, Throughput)>,
+    /// Peak resident memory over the timed runs (bytes).
+    peak_rss: Option<f64>,
+    packed: Vec<Sphere>,
+}
+
+/// The reference row of each size.
+const ONE_THREAD: &str = "native (1 thread, scalar)";
+/// The row of the step compiled without the optional effect stages.
+const COMPILED_OUT: &str = "native (1 thread, optional effect stages compiled out)";
+
 #[derive(Debug, Clone, Copy, Default)]
 struct Throughput {
     settle: f64,
@@ -69,10 +87,19 @@ struct Row {
     t: Option<Throughput>,
     /// Particle-steps per second of wall time (native only).
     wall: Option<Throughput>,
+    /// The compiled-out row: the full step's throughput timed alongside it (the ratio's
+    /// numerator).
+    full_alongside: Option<Throughput>,
     peak_rss_per_particle: Option<f64>,
 }
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
+/// Resets the peak resident memory of this process (Linux: `5` into /proc/self/clear_refs), so
+/// that the next [`peak_rss`] covers what runs from now on.
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
 fn peak_rss() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let l = s.lines().find(|l| l.starts_with("VmHWM:"))?;
@@ -98,17 +125,14 @@ fn refined(base: &crate::scene::LoadedScene, base_setup: &Setup, n: usize) -> Re
     Setup::new(&l).map_err(|e| Error::Other(format!("size {n}: {e}")))
 }
 
-/// Native: settles `settle` seconds from the insertion lattice (untimed) to a dense packing, then times
-/// `steps` steps from that packing at rest with the gate closed ("settle": a packed bed, as in
-/// the second half of the settling phase) and `steps` steps with the gate open ("discharge").
-/// Returns the CPU-time and the wall-time throughput, and the packing. The untimed settling
-/// runs on one thread; the timed phases on `threads`.
-fn native(
-    setup: &Setup,
-    steps: u64,
-    settle: f64,
-    threads: usize,
-) -> Result<(Throughput, Throughput, Vec<Sphere>)> {
+/// Native: settles `settle` seconds from the insertion lattice (untimed, one thread) to a dense
+/// packing, then times `steps` steps from that packing at rest with the gate closed ("settle":
+/// a packed bed, as in the second half of the settling phase) and `steps` steps with the gate
+/// open ("discharge") on `threads` threads. The peak resident memory is taken over these timed
+/// runs only (the settling world is dropped and the peak reset first). With one thread it then
+/// times the step against the same step compiled without the optional effect stages, on two
+/// identical worlds in alternating chunks of 100 steps (so that both see the same machine load).
+fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<NativeTimes> {
     struct Job<'a> {
         setup: &'a Setup,
         steps: u64,
@@ -116,54 +140,103 @@ fn native(
         threads: usize,
     }
     impl WithLaw for Job<'_> {
-        type Out = Result<(Throughput, Throughput, Vec<Sphere>)>;
+        type Out = Result<NativeTimes>;
         fn run<M: ContactLaw>(self, law: M) -> Self::Out {
-            let start = insertion_spheres(self.setup);
-            let mut w = build_world(self.setup, law, &start)?;
-            w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
-            let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
-            for _ in 0..(self.settle / w.dt) as u64 {
-                w.step();
-                dog.check(&w)?;
-            }
-            let packed: Vec<Sphere> = w
-                .spheres()
-                .into_iter()
-                .map(|s| Sphere {
-                    vel: glam::DVec3::ZERO,
-                    omega: glam::DVec3::ZERO,
-                    ..s
-                })
-                .collect();
-            let timed = |open: bool| -> Result<(f64, f64)> {
+            let packed: Vec<Sphere> = {
+                let start = insertion_spheres(self.setup);
+                let mut w = build_world(self.setup, law, &start)?;
+                w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
+                let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
+                for _ in 0..(self.settle / w.dt) as u64 {
+                    w.step();
+                    dog.check(&w)?;
+                }
+                w.spheres()
+                    .into_iter()
+                    .map(|s| Sphere {
+                        vel: glam::DVec3::ZERO,
+                        omega: glam::DVec3::ZERO,
+                        ..s
+                    })
+                    .collect()
+            };
+            let make = |open: bool| -> Result<World<M>> {
                 let mut w = build_world(self.setup, law, &packed)?;
                 w.set_threads(self.threads)
                     .map_err(|e| Error::Other(e.to_string()))?;
                 if open {
                     w.open_gate();
                 }
-                // CPU time of this thread: not inflated by other jobs on the machine (but it
-                // leaves out a worker thread: two threads are judged on wall time)
+                Ok(w)
+            };
+            // CPU time of this thread: not inflated by other jobs on the machine (but it
+            // leaves out a worker thread: two threads are judged on wall time)
+            let timed = |open: bool| -> Result<(f64, f64)> {
+                let mut w = make(open)?;
                 let t0 = thread_cpu_time();
-                let wall0 = std::time::Instant::now();
+                let wall0 = Instant::now();
                 let mut ps = 0.0;
                 for _ in 0..self.steps {
                     w.step();
                     ps += w.particles.len() as f64;
                 }
                 let wall = wall0.elapsed().as_secs_f64().max(1e-9);
-                Ok((ps / (thread_cpu_time() - t0), ps / wall))
+                Ok((ps / (thread_cpu_time() - t0).max(1e-9), ps / wall))
             };
+            reset_peak_rss();
             let (settle, settle_wall) = timed(false)?;
             let (discharge, discharge_wall) = timed(true)?;
-            Ok((
-                Throughput { settle, discharge },
-                Throughput {
+            let rss = peak_rss();
+            // fraction of the compiled-out speed: (full, stripped) CPU throughput, interleaved
+            let against_compiled_out = |open: bool| -> Result<(f64, f64)> {
+                let (mut full, mut bare) = (make(open)?, make(open)?);
+                let (mut cpu_full, mut cpu_bare, mut ps_full, mut ps_bare) = (0.0, 0.0, 0.0, 0.0);
+                const CHUNK: u64 = 100;
+                let mut done = 0;
+                while done < self.steps {
+                    let k = CHUNK.min(self.steps - done);
+                    let t0 = thread_cpu_time();
+                    for _ in 0..k {
+                        full.step();
+                        ps_full += full.particles.len() as f64;
+                    }
+                    let t1 = thread_cpu_time();
+                    for _ in 0..k {
+                        bare.step_without_optional_effects();
+                        ps_bare += bare.particles.len() as f64;
+                    }
+                    cpu_bare += thread_cpu_time() - t1;
+                    cpu_full += t1 - t0;
+                    done += k;
+                }
+                Ok((ps_full / cpu_full.max(1e-9), ps_bare / cpu_bare.max(1e-9)))
+            };
+            let compiled_out = if self.threads == 1 {
+                let (fs, bs) = against_compiled_out(false)?;
+                let (fd, bd) = against_compiled_out(true)?;
+                Some((
+                    Throughput {
+                        settle: fs,
+                        discharge: fd,
+                    },
+                    Throughput {
+                        settle: bs,
+                        discharge: bd,
+                    },
+                ))
+            } else {
+                None
+            };
+            Ok(NativeTimes {
+                cpu: Throughput { settle, discharge },
+                wall: Throughput {
                     settle: settle_wall,
                     discharge: discharge_wall,
                 },
+                compiled_out,
+                peak_rss: rss,
                 packed,
-            ))
+            })
         }
     }
     dispatch(
@@ -268,20 +341,34 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         let mut packed = Vec::new();
         for &threads in &a.threads {
             eprintln!("[bench] N = {n}: native, {threads} thread(s)");
-            let (t, wall, p) = native(&setup, a.steps, a.settle, threads)?;
-            packed = p;
+            let nt = native(&setup, a.steps, a.settle, threads)?;
             rows.push(Row {
                 n,
                 radius: setup.r_max,
                 dt: setup.dt,
-                engine: format!(
-                    "native ({threads} thread{}, scalar)",
-                    if threads == 1 { "" } else { "s" }
-                ),
-                t: (threads == 1).then_some(t),
-                wall: Some(wall),
-                peak_rss_per_particle: peak_rss().map(|b| b / n as f64),
+                engine: if threads == 1 {
+                    ONE_THREAD.into()
+                } else {
+                    format!("native ({threads} threads, scalar)")
+                },
+                t: (threads == 1).then_some(nt.cpu),
+                wall: Some(nt.wall),
+                full_alongside: None,
+                peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
             });
+            if let Some((full, bare)) = nt.compiled_out {
+                rows.push(Row {
+                    n,
+                    radius: setup.r_max,
+                    dt: setup.dt,
+                    engine: COMPILED_OUT.into(),
+                    t: Some(bare),
+                    wall: None,
+                    full_alongside: Some(full),
+                    peak_rss_per_particle: None,
+                });
+            }
+            packed = nt.packed;
         }
         for &e in &peers {
             eprintln!("[bench] N = {n}: {e}");
@@ -294,6 +381,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 engine: e.name().into(),
                 t: Some(Throughput { settle, discharge }),
                 wall: None,
+                full_alongside: None,
                 peak_rss_per_particle: None,
             });
         }
@@ -326,9 +414,11 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
     let _ = writeln!(
         s,
         "Measured with `{cmd}` ({} steps per phase). Particle-steps per second of CPU time (the \
-         native engine's calling thread, the peer's process; ratios native 1 thread / engine) and, \
-         for the native engine, of wall time (2 threads are judged on wall time, against 1 thread \
-         in the same invocation).\n",
+         native engine's calling thread, the peer's process) with the ratio native 1 thread / \
+         engine; for the row with the optional effect stages compiled out, the ratio is the full \
+         step's fraction of that speed, the two timed in alternating chunks of 100 steps. For the \
+         native engine also per second of wall time: 2 threads are judged on wall time, against \
+         1 thread in the same invocation. Peak resident memory over the timed runs of that size.\n",
         a.steps
     );
     let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread (wall) | peak RSS per particle |");
@@ -339,25 +429,26 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
         _ => "-".into(),
     };
     for r in rows {
-        let one = rows
-            .iter()
-            .find(|x| x.n == r.n && x.engine.starts_with("native (1 thread"));
-        let (rs, rd) = if r.engine.starts_with("native") {
-            ("-".into(), "-".into())
-        } else {
+        let one = rows.iter().find(|x| x.n == r.n && x.engine == ONE_THREAD);
+        let one_cpu = one.and_then(|o| o.t);
+        let (rs, rd) = if r.engine == COMPILED_OUT {
             (
+                ratio(r.full_alongside.map(|t| t.settle), r.t.map(|t| t.settle)),
                 ratio(
-                    one.and_then(|o| o.t).map(|t| t.settle),
-                    r.t.map(|t| t.settle),
-                ),
-                ratio(
-                    one.and_then(|o| o.t).map(|t| t.discharge),
+                    r.full_alongside.map(|t| t.discharge),
                     r.t.map(|t| t.discharge),
                 ),
             )
+        } else if r.engine.starts_with("native") {
+            ("-".into(), "-".into())
+        } else {
+            (
+                ratio(one_cpu.map(|t| t.settle), r.t.map(|t| t.settle)),
+                ratio(one_cpu.map(|t| t.discharge), r.t.map(|t| t.discharge)),
+            )
         };
         let speedup = match (r.wall, one.and_then(|o| o.wall)) {
-            (Some(w), Some(o)) if !r.engine.starts_with("native (1 thread") => format!(
+            (Some(w), Some(o)) if r.engine != ONE_THREAD => format!(
                 "{} / {}",
                 ratio(Some(w.settle), Some(o.settle)),
                 ratio(Some(w.discharge), Some(o.discharge))

@@ -10,7 +10,12 @@
 //! Clumps ([`super::clumps`]) integrate their rigid bodies in stages 1 and 5 instead of their
 //! member spheres. Bonds and clumps are `Option`s checked once per step: a scene without them
 //! runs exactly the stages above and nothing else. Later effects (aging kinetics) are further
-//! stages of this pipeline, each present only when the scene calls for it.
+//! stages of this pipeline, each present only when the scene calls for it. The pipeline is also
+//! compiled once without the optional stages ([`World::step_without_optional_effects`]), so the
+//! benchmark can show what their presence in the binary costs a zero-age scene.
+//!
+//! With two threads ([`World::set_threads`]) stages 1, 3 (the pair scan), 4 and 5 are split
+//! between the calling thread and a spinning worker ([`super::team`], [`super::force_pass`]).
 
 use super::bonds::BondSet; // bonds issue
 use super::clumps::ClumpSet; // bonds issue
@@ -172,13 +177,32 @@ impl<M: ContactLaw> World<M> {
 
     /// Advances one time step.
     pub fn step(&mut self) {
+        self.step_with::<true>();
+    }
+
+    /// [`Self::step`] compiled without the optional effect stages (bonds, clumps): the
+    /// baseline that `freshdem bench --effects` measures the zero-age step against, to show
+    /// that a scene without aging pays nothing for it. A world that has bonds or clumps takes
+    /// the full step instead.
+    pub fn step_without_optional_effects(&mut self) {
+        if self.bonds.is_some() || self.clumps.is_some() {
+            self.step_with::<true>();
+        } else {
+            self.step_with::<false>();
+        }
+    }
+
+    /// The step pipeline; with `EFFECTS = false` the bond and clump stages are not compiled in.
+    fn step_with<const EFFECTS: bool>(&mut self) {
         let dt = self.dt;
         let h = 0.5 * dt;
         // 1. half kick and drift; the drift also tells whether a particle left its skin
         let mut moved = self.kick_drift(h, dt);
-        if let Some(c) = self.clumps.as_mut() {
-            c.kick_drift(h, dt, &mut self.particles); // bonds issue: rigid bodies
-            moved = self.nlist.needs_rebuild(&self.particles.pos);
+        if EFFECTS {
+            if let Some(c) = self.clumps.as_mut() {
+                c.kick_drift(h, dt, &mut self.particles); // bonds issue: rigid bodies
+                moved = self.nlist.needs_rebuild(&self.particles.pos);
+            }
         }
         // 2. sink
         let t_new = self.time + dt;
@@ -186,7 +210,7 @@ impl<M: ContactLaw> World<M> {
         for i in 0..self.particles.len() {
             if self.alive[i] && self.particles.pos[i].z < self.sink_z {
                 // bonds issue: clump members leave with their clump (below)
-                if self.clumps.as_ref().is_some_and(|c| c.is_member(i)) {
+                if EFFECTS && self.clumps.as_ref().is_some_and(|c| c.is_member(i)) {
                     continue;
                 }
                 self.alive[i] = false;
@@ -202,30 +226,34 @@ impl<M: ContactLaw> World<M> {
                     - p.mass[i] * self.gravity.dot(p.pos[i]);
             }
         }
-        if let Some(c) = self.clumps.as_mut() {
-            any_dead |= c.sink(
-                self.sink_z,
-                t_new,
-                self.gravity,
-                &mut self.alive,
-                &mut self.exits,
-                &mut self.removed_energy,
-            );
+        if EFFECTS {
+            if let Some(c) = self.clumps.as_mut() {
+                any_dead |= c.sink(
+                    self.sink_z,
+                    t_new,
+                    self.gravity,
+                    &mut self.alive,
+                    &mut self.exits,
+                    &mut self.removed_energy,
+                );
+            }
         }
         if any_dead || self.dead_waiting > 0 {
             self.dead_waiting += 1;
         }
         // 3. neighbours (bonds issue: also when YADE-mode bonds released pairs)
-        let released = self.bonds.as_ref().is_some_and(|b| b.release_pending);
+        let released = EFFECTS && self.bonds.as_ref().is_some_and(|b| b.release_pending);
         if released || self.dead_waiting > MAX_DEAD_WAIT || moved {
-            self.rebuild();
+            self.rebuild_with::<EFFECTS>();
         }
         // 4. forces
-        self.compute_forces();
+        self.compute_forces_with::<EFFECTS>();
         // 5. second half kick
         self.kick(h);
-        if let Some(c) = self.clumps.as_mut() {
-            c.kick(h, &mut self.particles); // bonds issue
+        if EFFECTS {
+            if let Some(c) = self.clumps.as_mut() {
+                c.kick(h, &mut self.particles); // bonds issue
+            }
         }
         self.time = t_new;
         self.steps += 1;
@@ -300,12 +328,16 @@ impl<M: ContactLaw> World<M> {
 
     /// Rebuilds neighbour and wall candidate lists, dropping discharged particles.
     pub fn rebuild(&mut self) {
+        self.rebuild_with::<true>();
+    }
+
+    fn rebuild_with<const EFFECTS: bool>(&mut self) {
         let n_old = self.particles.len();
         let skin = self.nlist.skin;
         // bonds issue: pairs inside a clump, and YADE-mode bonded pairs, are left out; the
         // filtered rebuild is only used when they exist
         let excl_bonds = match self.bonds.as_mut() {
-            Some(b) if b.excludes_pairs() => {
+            Some(b) if EFFECTS && b.excludes_pairs() => {
                 b.prepare_filter(n_old);
                 b.release_pending = false;
                 true
@@ -314,7 +346,12 @@ impl<M: ContactLaw> World<M> {
         };
         // the force pass's split as the hint: particles move little between rebuilds
         let team = self.team.as_ref().map(|t| (t, self.split));
-        let order = match (self.clumps.as_ref(), self.bonds.as_ref(), excl_bonds) {
+        let (clumps, bonds) = if EFFECTS {
+            (self.clumps.as_ref(), self.bonds.as_ref())
+        } else {
+            (None, None)
+        };
+        let order = match (clumps, bonds, excl_bonds) {
             (Some(c), Some(b), true) => self.nlist.rebuild_filtered(
                 &mut self.particles,
                 &self.alive,
@@ -338,11 +375,13 @@ impl<M: ContactLaw> World<M> {
             order,
             n_old,
         );
-        if let Some(c) = self.clumps.as_mut() {
-            c.remap(&self.nlist.order, n_old);
-        }
-        if let Some(b) = self.bonds.as_mut() {
-            b.remap(&self.nlist.order, n_old);
+        if EFFECTS {
+            if let Some(c) = self.clumps.as_mut() {
+                c.remap(&self.nlist.order, n_old);
+            }
+            if let Some(b) = self.bonds.as_mut() {
+                b.remap(&self.nlist.order, n_old);
+            }
         }
         self.alive.clear();
         self.alive.resize(self.particles.len(), true);
@@ -367,6 +406,10 @@ impl<M: ContactLaw> World<M> {
     /// Body forces, then every contact (on one thread, or split between the two threads of
     /// the team, see [`super::force_pass`]), then the bond and clump stages.
     pub fn compute_forces(&mut self) {
+        self.compute_forces_with::<true>();
+    }
+
+    fn compute_forces_with<const EFFECTS: bool>(&mut self) {
         let law = self.law;
         let p = &mut self.particles;
         let inp = PassInput {
@@ -454,11 +497,13 @@ impl<M: ContactLaw> World<M> {
             }
         }
         // bonds issue: bond forces, then clump bodies gather their members' forces
-        if let Some(b) = self.bonds.as_mut() {
-            b.forces(p, self.dt, self.time + self.dt);
-        }
-        if let Some(c) = self.clumps.as_mut() {
-            c.gather(p, self.gravity);
+        if EFFECTS {
+            if let Some(b) = self.bonds.as_mut() {
+                b.forces(p, self.dt, self.time + self.dt);
+            }
+            if let Some(c) = self.clumps.as_mut() {
+                c.gather(p, self.gravity);
+            }
         }
     }
 
