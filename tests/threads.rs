@@ -183,3 +183,24 @@ fn a_bad_thread_count_is_an_error_naming_the_field() {
         "{err}"
     );
 }
+
+/// The benchmark's baseline for "a scene without aging pays nothing for it" is the step compiled
+/// without the optional effect stages; it must be the same physics, bit for bit.
+#[test]
+fn the_step_without_optional_effect_stages_is_the_same_physics() {
+    let setup = small_setup();
+    let spheres = insertion_spheres(&setup);
+    let mut full = world(&setup, &spheres, 1);
+    let mut bare = world(&setup, &spheres, 1);
+    for k in 0..3000 {
+        if k == 2000 {
+            full.open_gate();
+            bare.open_gate();
+        }
+        full.step();
+        bare.step_without_optional_effects();
+    }
+    assert_eq!(full.particles.pos, bare.particles.pos);
+    assert_eq!(full.particles.vel, bare.particles.vel);
+    assert_eq!(full.exits, bare.exits);
+}

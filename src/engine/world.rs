@@ -181,8 +181,8 @@ impl<M: ContactLaw> World<M> {
     }
 
     /// [`Self::step`] compiled without the optional effect stages (bonds, clumps): the
-    /// baseline that `freshdem bench --effects` measures the zero-age step against, to show
-    /// that a scene without aging pays nothing for it. A world that has bonds or clumps takes
+    /// baseline that `freshdem bench` times the zero-age step against, to show that a scene
+    /// without aging pays nothing for the aging code. A world that has bonds or clumps takes
     /// the full step instead.
     pub fn step_without_optional_effects(&mut self) {
         if self.bonds.is_some() || self.clumps.is_some() {
