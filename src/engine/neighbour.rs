@@ -479,6 +479,36 @@ mod tests {
     }
 
     #[test]
+    fn a_two_thread_rebuild_gives_the_same_list() {
+        let team = Team::new().unwrap();
+        let skin = 0.005;
+        let (mut p1, mut p2) = (cloud(800, 4), cloud(800, 4));
+        let (mut l1, mut l2) = (
+            NeighbourList::<u64>::new(skin),
+            NeighbourList::<u64>::new(skin),
+        );
+        let keep = vec![true; 800];
+        l1.rebuild(&mut p1, &keep, None);
+        l2.rebuild(&mut p2, &keep, Some((&team, 300)));
+        // tag the histories, move, rebuild again: the carried histories must match too
+        for (k, (a, b)) in l1.hist.iter_mut().zip(l2.hist.iter_mut()).enumerate() {
+            *a = k as u64 + 1;
+            *b = k as u64 + 1;
+        }
+        for p in [&mut p1, &mut p2] {
+            for x in p.pos.iter_mut() {
+                x.z += 0.002 * x.x;
+            }
+        }
+        l1.rebuild(&mut p1, &keep, None);
+        l2.rebuild(&mut p2, &keep, Some((&team, 300)));
+        assert_eq!(l1.row, l2.row);
+        assert_eq!(l1.nbr, l2.nbr);
+        assert_eq!(l1.hist, l2.hist);
+        assert!(l1.hist.iter().any(|&h| h != 0), "histories carried over");
+    }
+
+    #[test]
     fn rebuild_trigger_is_half_skin() {
         let mut p = cloud(10, 1);
         let mut l = NeighbourList::<()>::new(0.01);

@@ -334,7 +334,7 @@ pub fn run_probe(deck: &DeckFiles, timeout: Duration) -> Result<Vec<Vec<f64>>, P
         Engine::Liggghts => exec_liggghts(deck, timeout)?,
         Engine::Yade => exec_yade(deck, timeout)?,
     };
-    let log = read_log(&ctx.log);
+    let log = read_log(&ctx, &ctx.log)?;
     check_markers(&ctx, &log)?;
     let path = deck.dir.join("traj.txt");
     let text = read_text(&ctx, &path)?;
@@ -369,10 +369,17 @@ fn parse_floats(l: &str) -> Option<Vec<f64>> {
         .collect()
 }
 
-/// A peer's log, read leniently: an aborting LIGGGHTS can leave non-UTF-8 bytes after its
-/// ERROR line, and the line must still be found. (Data files go through `read_text`.)
-fn read_log(path: &Path) -> String {
-    String::from_utf8_lossy(&std::fs::read(path).unwrap_or_default()).into_owned()
+/// A peer's log, decoded leniently: an aborting LIGGGHTS can leave non-UTF-8 bytes after its
+/// ERROR line, and the line must still be found. A missing log is an error as for any output.
+/// (Data files go through [`read_text`], which rejects garbage.)
+fn read_log(ctx: &Ctx, path: &Path) -> Result<String, PeerError> {
+    match std::fs::read(path) {
+        Ok(b) => Ok(String::from_utf8_lossy(&b).into_owned()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            Err(ctx.bad_output(path, "an expected output file was not written"))
+        }
+        Err(e) => Err(PeerError::io(path, e)),
+    }
 }
 
 fn read_text(ctx: &Ctx, path: &Path) -> Result<String, PeerError> {
@@ -566,7 +573,7 @@ fn liggghts_timing(log: &str) -> (f64, f64, u64) {
 }
 
 fn parse_liggghts(deck: &DeckFiles, ctx: &Ctx) -> Result<PeerOutput, PeerError> {
-    let log = read_log(&ctx.log);
+    let log = read_log(ctx, &ctx.log)?;
     check_markers(ctx, &log)?;
     let gpath = deck.dir.join("gate_state.dump");
     let gate = parse_lammps_dump(ctx, &gpath, &read_text(ctx, &gpath)?)?;
@@ -746,7 +753,7 @@ fn finish(
 /// `discharge.raw.csv` (t,count,mass), `summary.json` ({steps, wall_settle, wall_discharge}).
 /// YADE writes scene ids directly.
 fn parse_yade(deck: &DeckFiles, ctx: &Ctx) -> Result<PeerOutput, PeerError> {
-    let log = read_log(&ctx.log);
+    let log = read_log(ctx, &ctx.log)?;
     check_markers(ctx, &log)?;
     let gpath = deck.dir.join("gate_state.raw.csv");
     let gtext = read_text(ctx, &gpath)?;
