@@ -10,7 +10,7 @@
 
 use super::run_cmd::setup_of;
 use super::DEFAULT_SCENE;
-use crate::engine::World;
+use crate::engine::{KernelChoice, PairKernel, World};
 use crate::engine::{Sphere, Watchdog};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
@@ -46,6 +46,9 @@ pub struct BenchArgs {
     /// Native thread counts to time (1, 2 or both: "1,2")
     #[arg(long, value_delimiter = ',', default_value = "1")]
     pub threads: Vec<usize>,
+    /// Pair kernels to time: scalar, avx512, or auto (every one this CPU has)
+    #[arg(long, value_delimiter = ',', default_value = "auto")]
+    pub kernels: Vec<String>,
     /// Write the table as Markdown here
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -62,15 +65,48 @@ struct NativeTimes {
     /// One thread only: the full step and the step without the optional effect stages, timed
     /// in alternation (CPU throughput).
     compiled_out: Option<(Throughput, Throughput)>,
+    /// One thread, vector kernel with the scalar one also asked for: (this kernel, scalar),
+    /// timed in alternation.
+    against_scalar: Option<(Throughput, Throughput)>,
     /// Peak resident memory over the timed runs (bytes).
     peak_rss: Option<f64>,
     packed: Vec<Sphere>,
 }
 
-/// The reference row of each size.
-const ONE_THREAD: &str = "native (1 thread, scalar)";
-/// The row of the step compiled without the optional effect stages.
-const COMPILED_OUT: &str = "native (1 thread, optional effect stages compiled out)";
+/// The kernels `--kernels` names, in timing order (scalar first: the reference of the vector
+/// kernel's speed-up).
+fn kernels_of(names: &[String]) -> Result<Vec<PairKernel>> {
+    let mut out = Vec::new();
+    for s in names.iter().map(|s| s.trim()).filter(|s| !s.is_empty()) {
+        let ks: Vec<PairKernel> = match s.parse::<KernelChoice>() {
+            Ok(KernelChoice::Auto) => [PairKernel::Scalar, PairKernel::Avx512]
+                .into_iter()
+                .filter(|k| k.cpu_supports())
+                .collect(),
+            Ok(KernelChoice::Fixed(k)) => vec![k],
+            Err(e) => return Err(Error::Other(format!("--kernels: {e}"))),
+        };
+        for k in ks {
+            if !out.contains(&k) {
+                out.push(k);
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::Other(
+            "--kernels: expected at least one kernel".into(),
+        ));
+    }
+    out.sort_by_key(|k| *k != PairKernel::Scalar);
+    Ok(out)
+}
+
+fn native_label(threads: usize, kernel: PairKernel) -> String {
+    match threads {
+        1 => format!("native (1 thread, {})", kernel.name()),
+        t => format!("native ({t} threads, {})", kernel.name()),
+    }
+}
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Throughput {
@@ -87,10 +123,12 @@ struct Row {
     t: Option<Throughput>,
     /// Particle-steps per second of wall time (native only).
     wall: Option<Throughput>,
-    /// The compiled-out row: the full step's throughput timed alongside it (the ratio's
-    /// numerator).
-    full_alongside: Option<Throughput>,
+    /// Native rows whose ratio is timed in alternation: (numerator, denominator) — for the
+    /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar).
+    ratio_pair: Option<(Throughput, Throughput)>,
     peak_rss_per_particle: Option<f64>,
+    /// Native rows: threads and pair kernel (the compiled-out row: none).
+    native: Option<(usize, PairKernel)>,
 }
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
@@ -132,12 +170,23 @@ fn refined(base: &crate::scene::LoadedScene, base_setup: &Setup, n: usize) -> Re
 /// runs only (the settling world is dropped and the peak reset first). With one thread it then
 /// times the step against the same step compiled without the optional effect stages, on two
 /// identical worlds in alternating chunks of 100 steps (so that both see the same machine load).
-fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<NativeTimes> {
+fn native(
+    setup: &Setup,
+    steps: u64,
+    settle: f64,
+    threads: usize,
+    kernel: PairKernel,
+    with_compiled_out: bool,
+    against_scalar: bool,
+) -> Result<NativeTimes> {
     struct Job<'a> {
         setup: &'a Setup,
         steps: u64,
         settle: f64,
         threads: usize,
+        kernel: PairKernel,
+        with_compiled_out: bool,
+        against_scalar: bool,
     }
     impl WithLaw for Job<'_> {
         type Out = Result<NativeTimes>;
@@ -164,6 +213,8 @@ fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<Nati
                 let mut w = build_world(self.setup, law, &packed)?;
                 w.set_threads(self.threads)
                     .map_err(|e| Error::Other(e.to_string()))?;
+                w.set_kernel(KernelChoice::Fixed(self.kernel))
+                    .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
                 if open {
                     w.open_gate();
                 }
@@ -187,45 +238,62 @@ fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<Nati
             let (settle, settle_wall) = timed(false)?;
             let (discharge, discharge_wall) = timed(true)?;
             let rss = peak_rss();
-            // fraction of the compiled-out speed: (full, stripped) CPU throughput, interleaved
-            let against_compiled_out = |open: bool| -> Result<(f64, f64)> {
-                let (mut full, mut bare) = (make(open)?, make(open)?);
-                let (mut cpu_full, mut cpu_bare, mut ps_full, mut ps_bare) = (0.0, 0.0, 0.0, 0.0);
-                const CHUNK: u64 = 100;
-                let mut done = 0;
-                while done < self.steps {
-                    let k = CHUNK.min(self.steps - done);
-                    let t0 = thread_cpu_time();
-                    for _ in 0..k {
-                        full.step();
-                        ps_full += full.particles.len() as f64;
+            // two worlds from the same packing, `a` with this kernel and the full step, `b` with
+            // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
+            // in alternating chunks so that both see the same machine load: CPU throughputs of
+            // (a, b) for the settle and the discharge
+            let alternating =
+                |kernel_b: PairKernel, strip_b: bool| -> Result<(Throughput, Throughput)> {
+                    let mut phases = [(0.0, 0.0); 2];
+                    for (phase, open) in phases.iter_mut().zip([false, true]) {
+                        let (mut a, mut b) = (make(open)?, make(open)?);
+                        b.set_kernel(KernelChoice::Fixed(kernel_b))
+                            .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
+                        let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
+                        const CHUNK: u64 = 100;
+                        let mut done = 0;
+                        while done < self.steps {
+                            let k = CHUNK.min(self.steps - done);
+                            let t0 = thread_cpu_time();
+                            for _ in 0..k {
+                                a.step();
+                                ps_a += a.particles.len() as f64;
+                            }
+                            let t1 = thread_cpu_time();
+                            for _ in 0..k {
+                                if strip_b {
+                                    b.step_without_optional_effects();
+                                } else {
+                                    b.step();
+                                }
+                                ps_b += b.particles.len() as f64;
+                            }
+                            cpu_b += thread_cpu_time() - t1;
+                            cpu_a += t1 - t0;
+                            done += k;
+                        }
+                        *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
                     }
-                    let t1 = thread_cpu_time();
-                    for _ in 0..k {
-                        bare.step_without_optional_effects();
-                        ps_bare += bare.particles.len() as f64;
-                    }
-                    cpu_bare += thread_cpu_time() - t1;
-                    cpu_full += t1 - t0;
-                    done += k;
-                }
-                Ok((ps_full / cpu_full.max(1e-9), ps_bare / cpu_bare.max(1e-9)))
-            };
-            let compiled_out = if self.threads == 1 {
-                let (fs, bs) = against_compiled_out(false)?;
-                let (fd, bd) = against_compiled_out(true)?;
-                Some((
-                    Throughput {
-                        settle: fs,
-                        discharge: fd,
-                    },
-                    Throughput {
-                        settle: bs,
-                        discharge: bd,
-                    },
-                ))
+                    let [(sa, sb), (da, db)] = phases;
+                    Ok((
+                        Throughput {
+                            settle: sa,
+                            discharge: da,
+                        },
+                        Throughput {
+                            settle: sb,
+                            discharge: db,
+                        },
+                    ))
+                };
+            let compiled_out = if self.with_compiled_out {
+                Some(alternating(self.kernel, true)?)
             } else {
                 None
+            };
+            let against_scalar = match self.against_scalar {
+                true => Some(alternating(PairKernel::Scalar, false)?),
+                false => None,
             };
             Ok(NativeTimes {
                 cpu: Throughput { settle, discharge },
@@ -234,6 +302,7 @@ fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<Nati
                     discharge: discharge_wall,
                 },
                 compiled_out,
+                against_scalar,
                 peak_rss: rss,
                 packed,
             })
@@ -246,6 +315,9 @@ fn native(setup: &Setup, steps: u64, settle: f64, threads: usize) -> Result<Nati
             steps,
             settle,
             threads,
+            kernel,
+            with_compiled_out,
+            against_scalar,
         },
     )
 }
@@ -329,6 +401,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         .filter(|s| !s.trim().is_empty())
         .map(|s| super::peers_cmd::engine_of(s.trim()))
         .collect::<Result<_>>()?;
+    let kernels = kernels_of(&a.kernels)?;
     let mut rows: Vec<Row> = Vec::new();
     let mut sizes = a.sizes.clone();
     sizes.sort_unstable();
@@ -340,35 +413,54 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         };
         let mut packed = Vec::new();
         for &threads in &a.threads {
-            eprintln!("[bench] N = {n}: native, {threads} thread(s)");
-            let nt = native(&setup, a.steps, a.settle, threads)?;
-            rows.push(Row {
-                n,
-                radius: setup.r_max,
-                dt: setup.dt,
-                engine: if threads == 1 {
-                    ONE_THREAD.into()
-                } else {
-                    format!("native ({threads} threads, scalar)")
-                },
-                t: (threads == 1).then_some(nt.cpu),
-                wall: Some(nt.wall),
-                full_alongside: None,
-                peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
-            });
-            if let Some((full, bare)) = nt.compiled_out {
+            for &kernel in &kernels {
+                eprintln!(
+                    "[bench] N = {n}: native, {threads} thread(s), {} kernel",
+                    kernel.name()
+                );
+                // the compiled-out comparison once per size, with the fastest kernel
+                let with_compiled_out = threads == 1 && Some(&kernel) == kernels.last();
+                let against_scalar = threads == 1
+                    && kernel != PairKernel::Scalar
+                    && kernels.contains(&PairKernel::Scalar);
+                let nt = native(
+                    &setup,
+                    a.steps,
+                    a.settle,
+                    threads,
+                    kernel,
+                    with_compiled_out,
+                    against_scalar,
+                )?;
                 rows.push(Row {
                     n,
                     radius: setup.r_max,
                     dt: setup.dt,
-                    engine: COMPILED_OUT.into(),
-                    t: Some(bare),
-                    wall: None,
-                    full_alongside: Some(full),
-                    peak_rss_per_particle: None,
+                    engine: native_label(threads, kernel),
+                    t: (threads == 1).then_some(nt.cpu),
+                    wall: Some(nt.wall),
+                    ratio_pair: nt.against_scalar,
+                    peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
+                    native: Some((threads, kernel)),
                 });
+                if let Some((full, bare)) = nt.compiled_out {
+                    rows.push(Row {
+                        n,
+                        radius: setup.r_max,
+                        dt: setup.dt,
+                        engine: format!(
+                            "native (1 thread, {}, optional effect stages compiled out)",
+                            kernel.name()
+                        ),
+                        t: Some(bare),
+                        wall: None,
+                        ratio_pair: Some((full, bare)),
+                        peak_rss_per_particle: None,
+                        native: None,
+                    });
+                }
+                packed = nt.packed;
             }
-            packed = nt.packed;
         }
         for &e in &peers {
             eprintln!("[bench] N = {n}: {e}");
@@ -381,8 +473,9 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 engine: e.name().into(),
                 t: Some(Throughput { settle, discharge }),
                 wall: None,
-                full_alongside: None,
+                ratio_pair: None,
                 peak_rss_per_particle: None,
+                native: None,
             });
         }
     }
@@ -403,22 +496,25 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             .join(",")
     };
     let cmd = format!(
-        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --peers {}",
+        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --kernels {} --peers {}",
         a.scene.display(),
         list(&a.sizes),
         a.steps,
         a.settle,
         list(&a.threads),
+        a.kernels.join(","),
         a.peers.join(",")
     );
     let _ = writeln!(
         s,
         "Measured with `{cmd}` ({} steps per phase). Particle-steps per second of CPU time (the \
-         native engine's calling thread, the peer's process) with the ratio native 1 thread / \
-         engine; for the row with the optional effect stages compiled out, the ratio is the full \
-         step's fraction of that speed, the two timed in alternating chunks of 100 steps. For the \
-         native engine also per second of wall time: 2 threads are judged on wall time, against \
-         1 thread in the same invocation. Peak resident memory over the timed runs of that size.\n",
+         native engine's calling thread, the peer's process). Ratios: for a peer, the fastest \
+         native 1-thread row / the peer; for the native vector kernel, its speed over the scalar \
+         kernel's (the two give identical bits); for the row with the optional effect stages \
+         compiled out, the full step's fraction of that speed. These two ratios are timed on \
+         two worlds from the same packing in alternating chunks of 100 steps. For the native engine also per second of wall time: 2 threads are \
+         judged on wall time, against 1 thread of the same kernel in the same invocation. Peak \
+         resident memory over the timed runs of that size.\n",
         a.steps
     );
     let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread (wall) | peak RSS per particle |");
@@ -428,31 +524,39 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
         (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
         _ => "-".into(),
     };
+    let one_thread =
+        |n: usize, k: PairKernel| rows.iter().find(|x| x.n == n && x.native == Some((1, k)));
     for r in rows {
-        let one = rows.iter().find(|x| x.n == r.n && x.engine == ONE_THREAD);
-        let one_cpu = one.and_then(|o| o.t);
-        let (rs, rd) = if r.engine == COMPILED_OUT {
+        // the fastest kernel's 1-thread row is the reference of the peers' ratios
+        let best = rows
+            .iter()
+            .filter(|x| x.n == r.n && matches!(x.native, Some((1, _))))
+            .max_by(|x, y| {
+                let t = |z: &Row| z.t.map_or(0.0, |t| t.settle + t.discharge);
+                t(x).total_cmp(&t(y))
+            });
+        let pair = |num: Option<Throughput>, den: Option<Throughput>| {
             (
-                ratio(r.full_alongside.map(|t| t.settle), r.t.map(|t| t.settle)),
-                ratio(
-                    r.full_alongside.map(|t| t.discharge),
-                    r.t.map(|t| t.discharge),
-                ),
-            )
-        } else if r.engine.starts_with("native") {
-            ("-".into(), "-".into())
-        } else {
-            (
-                ratio(one_cpu.map(|t| t.settle), r.t.map(|t| t.settle)),
-                ratio(one_cpu.map(|t| t.discharge), r.t.map(|t| t.discharge)),
+                ratio(num.map(|t| t.settle), den.map(|t| t.settle)),
+                ratio(num.map(|t| t.discharge), den.map(|t| t.discharge)),
             )
         };
-        let speedup = match (r.wall, one.and_then(|o| o.wall)) {
-            (Some(w), Some(o)) if r.engine != ONE_THREAD => format!(
-                "{} / {}",
-                ratio(Some(w.settle), Some(o.settle)),
-                ratio(Some(w.discharge), Some(o.discharge))
-            ),
+        let (rs, rd) = match r.native {
+            _ if r.ratio_pair.is_some() => {
+                let (num, den) = r.ratio_pair.unwrap_or_default();
+                pair(Some(num), Some(den))
+            }
+            Some(_) => ("-".into(), "-".into()),
+            None => pair(best.and_then(|o| o.t), r.t),
+        };
+        let speedup = match (r.native, r.wall) {
+            (Some((t, k)), Some(w)) if t > 1 => match one_thread(r.n, k).and_then(|o| o.wall) {
+                Some(o) => {
+                    let (a, b) = pair(Some(w), Some(o));
+                    format!("{a} / {b}")
+                }
+                None => "-".into(),
+            },
             _ => "-".into(),
         };
         let mem = r

@@ -39,6 +39,10 @@ pub struct RunArgs {
     /// with one to round-off and statistically, not bit for bit)
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// Code of the particle–particle contacts: auto, scalar or avx512 (overrides the scene's
+    /// parallel.kernel; all give identical bits)
+    #[arg(long, value_name = "KERNEL")]
+    pub kernel: Option<String>,
     /// No progress output
     #[arg(long)]
     pub quiet: bool,
@@ -100,6 +104,19 @@ pub fn with_threads(
     Ok(loaded)
 }
 
+/// `--kernel K` applied to a loaded scene (checked as the scene field would be).
+pub fn with_kernel(
+    mut loaded: crate::scene::LoadedScene,
+    kernel: Option<&str>,
+) -> Result<crate::scene::LoadedScene> {
+    if let Some(k) = kernel {
+        k.parse::<crate::engine::KernelChoice>()
+            .map_err(|e| Error::Other(format!("--kernel: {e}")))?;
+        loaded.scene.parallel.kernel = k.into();
+    }
+    Ok(loaded)
+}
+
 pub fn check(scene: &Path) -> Result<i32> {
     let s = setup_of(scene)?;
     println!("{}: ok", scene.display());
@@ -146,6 +163,7 @@ pub fn native_summary(setup: &Setup, d: &DischargeRun, settle: Option<PhaseCost>
         settle,
         discharge: d.cost,
         threads: setup.scene.parallel.threads,
+        pair_kernel: d.pair_kernel.map(String::from),
         freshdem_version: crate::VERSION.into(),
         aging: d.aging.as_ref().and_then(|a| serde_json::to_value(a).ok()),
     }
@@ -216,7 +234,11 @@ pub fn run(a: RunArgs) -> Result<i32> {
                 .into(),
         ));
     }
-    let setup = setup_with_threads(&a.scene, a.threads)?;
+    if a.kernel.is_some() && a.engine != EngineArg::Native {
+        return Err(Error::Other("--kernel applies to the native engine".into()));
+    }
+    let loaded = with_threads(load_scene(&a.scene)?, a.threads)?;
+    let setup = Setup::new(&with_kernel(loaded, a.kernel.as_deref())?)?;
     let n_mat = setup.scene.materials.len();
     // read the packing before creating anything, so bad input leaves nothing behind
     let given: Option<Vec<PackedParticle>> = match &a.packing {

@@ -23,6 +23,9 @@ pub struct PassInput<'a> {
     pub material: &'a [u16],
     pub gravity: DVec3,
     pub dt: f64,
+    /// Evaluate the pairs with the AVX-512 kernel ([`super::avx512_pairs`]); the caller checked
+    /// that the CPU has it. Ignored for a law the kernel does not implement.
+    pub vector: bool,
 }
 
 /// Where a pass over particles `lo..lo + force.len()` writes: its own particles' force and
@@ -52,7 +55,7 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     law: &M,
     props: &PropTable,
     inp: &PassInput<'_>,
-    rows: PassRows<'_, HistOf<M>>,
+    mut rows: PassRows<'_, HistOf<M>>,
     walls: (&WallGeom<'_>, &mut WallPass<'_, HistOf<M>>),
     out: &mut PassOutput<'_>,
 ) {
@@ -64,54 +67,8 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
         out.torque[k] = DVec3::ZERO;
     }
     // particle–particle
-    let hist_base = rows.row[lo] as usize;
-    for i in lo..hi {
-        let (s, e) = (rows.row[i] as usize, rows.row[i + 1] as usize);
-        if s == e {
-            continue;
-        }
-        let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
-        let mat_i = inp.material[i] as usize;
-        for k in s..e {
-            let j = rows.nbr[k] as usize;
-            let d = xi - inp.pos[j];
-            let rj = inp.radius[j];
-            let rs = ri + rj;
-            let dist2 = d.length_squared();
-            let hist = &mut rows.hist[k - hist_base];
-            if dist2 >= rs * rs {
-                // not touching: a new contact starts without history (LIGGGHTS)
-                *hist = Default::default();
-                continue;
-            }
-            let dist = dist2.sqrt();
-            let delta = rs - dist;
-            let mj = inp.mass[j];
-            let kin = ContactKinematics {
-                n: d / dist,
-                delta,
-                r_eff: ri * rj / rs,
-                m_eff: mi * mj / (mi + mj),
-                v_rel: inp.vel[i] - inp.vel[j],
-                c_i: ri - 0.5 * delta,
-                c_j: rj - 0.5 * delta,
-                omega_i: inp.omega[i],
-                omega_j: inp.omega[j],
-            };
-            let pp = props.pair(mat_i, inp.material[j] as usize);
-            let r = law.contact(pp, &kin, hist, dt);
-            out.force[i - lo] += r.force_i;
-            out.torque[i - lo] += r.torque_i;
-            if SPILL && j >= hi {
-                let s = j - hi;
-                out.spill_force[s] -= r.force_i;
-                out.spill_torque[s] += r.torque_j;
-                out.spill_used = out.spill_used.max(s + 1);
-            } else {
-                out.force[j - lo] -= r.force_i;
-                out.torque[j - lo] += r.torque_j;
-            }
-        }
+    if !(inp.vector && vector_pairs::<M, SPILL>(props, inp, &mut rows, out)) {
+        scalar_pairs::<M, SPILL>(law, props, inp, rows, out);
     }
     // particle–wall
     let (geom, pass) = walls;
@@ -139,6 +96,112 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
         });
         out.force[i - lo] += f;
         out.torque[i - lo] += t;
+    }
+}
+
+/// The pair contacts of the rows `out.lo..`, in list order (the reference path).
+#[inline(always)]
+fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
+    law: &M,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    rows: PassRows<'_, HistOf<M>>,
+    out: &mut PassOutput<'_>,
+) {
+    let lo = out.lo;
+    let hi = lo + out.force.len();
+    let dt = inp.dt;
+    let hist_base = rows.row[lo] as usize;
+    for i in lo..hi {
+        let (s, e) = (rows.row[i] as usize, rows.row[i + 1] as usize);
+        if s == e {
+            continue;
+        }
+        let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
+        let mat_i = inp.material[i] as usize;
+        for k in s..e {
+            let j = rows.nbr[k] as usize;
+            let d = xi - inp.pos[j];
+            let rj = inp.radius[j];
+            let rs = ri + rj;
+            let dist2 = d.length_squared();
+            let hist = &mut rows.hist[k - hist_base];
+            if dist2 >= rs * rs {
+                // not touching: a new contact starts without history (LIGGGHTS)
+                *hist = Default::default();
+                continue;
+            }
+            let dist = dist2.sqrt();
+            let delta = rs - dist;
+            let mj = inp.mass[j];
+            // one division: the vector kernel does the same, and divisions are its slowest part
+            let kin = ContactKinematics {
+                n: d * (1.0 / dist),
+                delta,
+                r_eff: ri * rj / rs,
+                m_eff: mi * mj / (mi + mj),
+                v_rel: inp.vel[i] - inp.vel[j],
+                c_i: ri - 0.5 * delta,
+                c_j: rj - 0.5 * delta,
+                omega_i: inp.omega[i],
+                omega_j: inp.omega[j],
+            };
+            let pp = props.pair(mat_i, inp.material[j] as usize);
+            let r = law.contact(pp, &kin, hist, dt);
+            out.force[i - lo] += r.force_i;
+            out.torque[i - lo] += r.torque_i;
+            if SPILL && j >= hi {
+                let s = j - hi;
+                out.spill_force[s] -= r.force_i;
+                out.spill_torque[s] += r.torque_j;
+                out.spill_used = out.spill_used.max(s + 1);
+            } else {
+                out.force[j - lo] -= r.force_i;
+                out.torque[j - lo] += r.torque_j;
+            }
+        }
+    }
+}
+
+/// The pair contacts with the AVX-512 kernel when it implements `M`; false (nothing done)
+/// when it does not.
+#[inline(always)]
+fn vector_pairs<M: ContactLaw, const SPILL: bool>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    rows: &mut PassRows<'_, HistOf<M>>,
+    out: &mut PassOutput<'_>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // the kernel reads a history entry as three f64: the total-history tangential state
+        // alone (History is repr(C))
+        if std::mem::size_of::<HistOf<M>>() != 3 * std::mem::size_of::<f64>() {
+            return false;
+        }
+        let hist = rows.hist.as_mut_ptr() as *mut f64;
+        // SAFETY: the caller set `vector` only after `cpu_supports()`; `hist` covers the
+        // entries row[lo]..row[hi] (3 f64 each, checked above) and is borrowed mutably by
+        // `rows` for the duration of the call.
+        match M::VECTOR_HERTZ {
+            Some(true) => unsafe {
+                super::avx512_pairs::hertz_history_pairs::<true, SPILL>(
+                    props, inp, rows.row, rows.nbr, hist, out,
+                )
+            },
+            Some(false) => unsafe {
+                super::avx512_pairs::hertz_history_pairs::<false, SPILL>(
+                    props, inp, rows.row, rows.nbr, hist, out,
+                )
+            },
+            None => return false,
+        }
+        true
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (props, inp, rows, out);
+        false
     }
 }
 

@@ -1,9 +1,12 @@
 //! The native DEM engine: particle state, neighbour search, walls, the step pipeline and the
 //! watchdog. Contact laws live in [`crate::laws`]; the engine is generic over them.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx512_pairs; // performance issue: the vector pair kernel
 pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
 pub mod force_pass;
+pub mod kernel; // performance issue
 pub mod neighbour;
 pub mod particles;
 pub mod team;
@@ -11,6 +14,7 @@ pub mod walls;
 pub mod watchdog;
 pub mod world;
 
+pub use kernel::{KernelChoice, PairKernel};
 pub use particles::{Particles, Sphere};
 pub use watchdog::{Watchdog, WatchdogError};
 pub use world::{Exit, World};

@@ -22,6 +22,7 @@ use super::clumps::ClumpSet; // bonds issue
 use super::force_pass::{
     balanced_split, run_pass, touching_prefix, PassInput, PassOutput, PassRows,
 };
+use super::kernel::{KernelChoice, PairKernel};
 use super::neighbour::{BothFilters, NeighbourList};
 use super::particles::{Particles, Sphere};
 use super::team::Team;
@@ -82,6 +83,7 @@ pub struct World<M: ContactLaw> {
     spill_force: Vec<DVec3>,
     spill_torque: Vec<DVec3>,
     contacts_prefix: Vec<u32>,
+    kernel: PairKernel,
 }
 
 /// What a kick reads.
@@ -169,6 +171,7 @@ impl<M: ContactLaw> World<M> {
             spill_force: Vec::new(),
             spill_torque: Vec::new(),
             contacts_prefix: Vec::new(),
+            kernel: PairKernel::best_for::<M>(),
         };
         w.rebuild();
         w.compute_forces();
@@ -421,6 +424,7 @@ impl<M: ContactLaw> World<M> {
             material: &p.material,
             gravity: self.gravity,
             dt: self.dt,
+            vector: self.kernel == PairKernel::Avx512,
         };
         let nl = &mut self.nlist;
         self.walls.begin_pass();
@@ -505,6 +509,25 @@ impl<M: ContactLaw> World<M> {
                 c.gather(p, self.gravity);
             }
         }
+    }
+
+    /// Chooses the code of the particle–particle contacts (default: the best for the law on
+    /// this CPU). Both give identical bits. Errors if the kernel cannot run this law here.
+    pub fn set_kernel(&mut self, choice: KernelChoice) -> Result<PairKernel, String> {
+        let k = match choice {
+            KernelChoice::Auto => PairKernel::best_for::<M>(),
+            KernelChoice::Fixed(k) => k,
+        };
+        if let Some(why) = k.unavailable_for::<M>() {
+            return Err(format!("pair kernel {}: {why}", k.name()));
+        }
+        self.kernel = k;
+        Ok(k)
+    }
+
+    /// The code that evaluates the particle–particle contacts.
+    pub fn kernel(&self) -> PairKernel {
+        self.kernel
     }
 
     /// Runs the force pass on `threads` threads (1 or 2). With 2, a worker thread is started

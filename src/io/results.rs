@@ -125,6 +125,9 @@ pub struct Summary {
     pub settle: Option<PhaseCost>,
     pub discharge: PhaseCost,
     pub threads: usize,
+    /// Native runs: the code of the particle–particle contacts ("scalar" or "avx512").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pair_kernel: Option<String>,
     pub freshdem_version: String,
     /// The aging state applied at the gate opening (scenes with aging effects).
     #[serde(default, skip_serializing_if = "Option::is_none")]

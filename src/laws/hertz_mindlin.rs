@@ -17,7 +17,7 @@
 
 use super::{NormalLaw, NormalResult, PairProps};
 
-const SQRT_5_6: f64 = 0.912_870_929_175_276_9;
+pub(crate) const SQRT_5_6: f64 = 0.912_870_929_175_276_9;
 
 /// Hertz–Mindlin normal part. `KEEP_ATTRACTIVE` is a compile-time switch so that the clamp is
 /// not a run-time branch on a scene flag.
@@ -25,6 +25,7 @@ const SQRT_5_6: f64 = 0.912_870_929_175_276_9;
 pub struct HertzMindlin<const KEEP_ATTRACTIVE: bool>;
 
 impl<const KEEP_ATTRACTIVE: bool> NormalLaw for HertzMindlin<KEEP_ATTRACTIVE> {
+    const HERTZ_KEEP_ATTRACTIVE: Option<bool> = Some(KEEP_ATTRACTIVE);
     #[inline(always)]
     fn normal(&self, p: &PairProps, delta: f64, r_eff: f64, m_eff: f64, vn: f64) -> NormalResult {
         let sqrtval = (r_eff * delta).sqrt();

@@ -102,6 +102,10 @@ impl PropTable {
     pub fn wall(&self, a: usize) -> &PairProps {
         self.pair(a, self.n)
     }
+    /// The table in row-major order, (n + 1) x (n + 1) (for the vector kernel's gathers).
+    pub fn as_slice(&self) -> &[PairProps] {
+        &self.props
+    }
     pub fn n_materials(&self) -> usize {
         self.n
     }
@@ -126,6 +130,9 @@ pub trait NormalLaw: Copy + Send + Sync {
     fn normal(&self, p: &PairProps, delta: f64, r_eff: f64, m_eff: f64, vn: f64) -> NormalResult;
     /// Elastic energy stored at overlap `delta` (J), for the energy watchdog.
     fn elastic_energy(&self, p: &PairProps, delta: f64, r_eff: f64) -> f64;
+    /// `Some(keep_attractive)` for the Hertz part, which the vector pair kernel implements
+    /// ([`crate::engine::avx512_pairs`]); `None` for parts it does not.
+    const HERTZ_KEEP_ATTRACTIVE: Option<bool> = None;
 }
 
 /// Geometry and kinematics of one contact, shared by all parts.
@@ -155,6 +162,9 @@ pub struct ContactResult {
 }
 
 /// History carried by one contact: the tangential and the rolling parts' own state.
+/// `repr(C)`: with no rolling state it is the tangential state alone, at offset 0, which the
+/// vector pair kernel reads as three `f64`.
+#[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct History<T: Copy + Default, R: Copy + Default> {
     pub tangential: T,
@@ -174,6 +184,10 @@ pub trait ContactLaw: Copy + Send + Sync + 'static {
     type T: TangentialLaw;
     type R: RollingLaw;
     fn parts(&self) -> (&Self::N, &Self::T, &Self::R);
+
+    /// `Some(keep_attractive)` when the vector pair kernel implements this composition: the
+    /// Hertz normal part, the total-history tangential part and no rolling part.
+    const VECTOR_HERTZ: Option<bool> = None;
 
     /// Evaluates one contact and updates its history.
     #[inline(always)]
@@ -236,6 +250,11 @@ impl<N: NormalLaw + 'static, T: TangentialLaw + 'static, R: RollingLaw + 'static
     type N = N;
     type T = T;
     type R = R;
+    const VECTOR_HERTZ: Option<bool> = if T::TOTAL_HISTORY && !R::ACTIVE {
+        N::HERTZ_KEEP_ATTRACTIVE
+    } else {
+        None
+    };
     #[inline(always)]
     fn parts(&self) -> (&N, &T, &R) {
         (&self.normal, &self.tangential, &self.rolling)

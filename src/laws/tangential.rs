@@ -9,6 +9,8 @@ use glam::DVec3;
 pub trait TangentialLaw: Copy + Send + Sync {
     /// False for the frictionless part: the engine then skips the whole tangential block.
     const ACTIVE: bool;
+    /// True for [`TotalHistory`] only, the part the vector pair kernel implements.
+    const TOTAL_HISTORY: bool = false;
     /// Per-contact state carried across steps and neighbour-list rebuilds.
     type Hist: Copy + Default + Send + Sync + std::fmt::Debug + PartialEq;
     fn tangential(
@@ -53,6 +55,8 @@ impl TangentialLaw for NoFriction {
 ///   if |F_t| > mu |F_n|:  F_t <- mu |F_n| F_t/|F_t| ,  xi <- -F_t/k_t   (sliding, no damping)
 ///   else:                 F_t <- F_t - gamma_t vtr      (sticking, viscous damping)
 /// ```
+/// With ratio = mu |F_n|/|F_t|, the sliding update xi <- -F_t/k_t is computed as xi <- ratio xi
+/// (the same value, since F_t = -k_t xi, without three divisions; LIGGGHTS divides).
 /// Because F_t = -k_t xi with the current k_t, the tangential force changes with the overlap
 /// even without tangential motion (unlike YADE's incremental law, [`IncrementalHistory`]).
 #[derive(Debug, Clone, Copy, Default)]
@@ -60,6 +64,7 @@ pub struct TotalHistory;
 
 impl TangentialLaw for TotalHistory {
     const ACTIVE: bool = true;
+    const TOTAL_HISTORY: bool = true;
     type Hist = DVec3;
     #[inline(always)]
     fn tangential(
@@ -80,8 +85,9 @@ impl TangentialLaw for TotalHistory {
         if ft_shear2 > ft_friction * ft_friction {
             // sliding: scale back onto the Coulomb cone
             if s != DVec3::ZERO {
-                ft *= ft_friction / ft_shear2.sqrt();
-                s = -ft / kt;
+                let ratio = ft_friction / ft_shear2.sqrt();
+                ft *= ratio;
+                s *= ratio;
             } else {
                 ft = DVec3::ZERO;
             }

@@ -76,6 +76,7 @@ pub fn run_from_exits(
             cpu_time_s: 0.0,
         },
         threads: 1,
+        pair_kernel: None,
         freshdem_version: crate::VERSION.into(),
         aging: None,
     };

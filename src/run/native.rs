@@ -36,6 +36,8 @@ pub struct DischargeRun {
     /// Simulated duration of the discharge (s).
     pub duration: f64,
     pub cost: PhaseCost,
+    /// The code of the particle–particle contacts (native runs).
+    pub pair_kernel: Option<&'static str>,
 }
 
 /// Insertion: one sphere per lattice site, lowest sites first, radius drawn from the size
@@ -130,6 +132,11 @@ pub fn build_world_with<M: ContactLaw>(
     world
         .set_threads(setup.scene.parallel.threads)
         .map_err(|e| crate::error::Error::Other(format!("cannot start the worker thread: {e}")))?;
+    let choice = (setup.scene.parallel.kernel.parse())
+        .map_err(|e| crate::error::Error::Other(format!("parallel.kernel: {e}")))?;
+    world
+        .set_kernel(choice)
+        .map_err(|e| crate::error::Error::Other(format!("parallel.kernel: {e}")))?;
     Ok(world)
 }
 
@@ -271,6 +278,7 @@ pub fn discharge<M: ContactLaw>(
         count,
         outcome,
         duration: world.time - t0,
+        pair_kernel: Some(world.kernel().name()),
         cost: cost(
             steps,
             particle_steps,

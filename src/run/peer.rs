@@ -169,6 +169,7 @@ pub fn run_deck(
         outcome,
         duration,
         cost,
+        pair_kernel: None,
     };
     Ok((run, out))
 }

@@ -473,6 +473,9 @@ fn check_fields(s: &LoadedScene) -> Vec<SceneError> {
             ),
         );
     }
+    if let Err(e) = sc.parallel.kernel.parse::<crate::engine::KernelChoice>() {
+        bad("parallel.kernel", e);
+    }
     let w = &sc.watchdog;
     if !(w.max_overlap_fraction > 0.0 && w.max_overlap_fraction <= 1.0) {
         bad(

@@ -411,6 +411,14 @@ pub struct ParallelSpec {
     /// 1, or 2 for the calling thread plus one spinning worker (`engine::team`).
     #[serde(default = "d_threads")]
     pub threads: usize,
+    /// Code of the particle–particle contacts: "auto" (AVX-512 where the CPU and the contact
+    /// law allow it), "scalar" or "avx512" (`engine::kernel`). All give identical bits.
+    #[serde(default = "d_kernel")]
+    pub kernel: String,
+}
+
+fn d_kernel() -> String {
+    "auto".into()
 }
 
 fn d_threads() -> usize {
@@ -421,6 +429,7 @@ impl Default for ParallelSpec {
     fn default() -> Self {
         ParallelSpec {
             threads: d_threads(),
+            kernel: d_kernel(),
         }
     }
 }

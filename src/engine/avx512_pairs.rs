@@ -1,0 +1,468 @@
+//! The particle–particle part of the force pass, eight contacts per AVX-512 vector.
+//!
+//! It implements one composition of [`crate::laws`]: the Hertz normal part
+//! ([`crate::laws::HertzMindlin`], either clamp) with the total-history tangential part
+//! ([`crate::laws::TotalHistory`]) and no rolling part, which is LIGGGHTS
+//! `model hertz tangential history` and the default of every zero-age scene. The equations, sign
+//! convention and units are those of the scalar parts (see their doc comments; Hertz 1882,
+//! Mindlin 1949, Tsuji et al. 1992 eq. 13, Cundall & Strack 1979):
+//!
+//! ```text
+//!   n = (x_i - x_j)/|x_i - x_j|,  delta = r_i + r_j - |x_i - x_j|  (m, > 0 touching)
+//!   S_n = 2 E* sqrt(R* delta),  S_t = 8 G* sqrt(R* delta),  k_n = 4/3 E* sqrt(R* delta)
+//!   gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*),  gamma_t = gamma_n sqrt(S_t/S_n)
+//!   F_n = max(0, k_n delta - gamma_n v_n)      (N, repulsion positive)
+//!   xi <- xi + v_t dt, projected on the tangent plane;  F_t = -S_t xi, capped at mu |F_n|
+//! ```
+//!
+//! Same operations, same order: every lane performs the scalar code's IEEE operations in the
+//! scalar code's order (no fused multiply-add, correctly rounded square roots and divisions,
+//! no reciprocal estimates), and the forces are added to the particles in the scalar code's
+//! order. The two paths therefore give identical bits, which `tests/vector_kernel.rs` checks;
+//! the speed comes from doing eight contacts' arithmetic at once, not from cheaper arithmetic.
+//!
+//! How: each row of the half list is scanned eight entries at a time (gathered positions and
+//! radii; a pair that does not touch gets its history zeroed, as in the scalar path); the
+//! touching pairs are compressed into a queue on the stack; every eight queued pairs are
+//! gathered into vectors and evaluated, and their forces and torques added in queue order.
+
+#![cfg(target_arch = "x86_64")]
+
+use super::force_pass::{PassInput, PassOutput};
+use crate::laws::hertz_mindlin::SQRT_5_6;
+use crate::laws::{PairProps, PropTable};
+use core::arch::x86_64::*;
+use glam::DVec3;
+
+/// Whether this CPU runs the kernel (AVX-512 F and VL).
+pub fn cpu_supports() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+}
+
+/// Touching pairs queued before they are evaluated (a multiple of 8).
+const QUEUE: usize = 64;
+/// Room for one more vector of entries past a full queue.
+const QUEUE_CAP: usize = QUEUE + LANES;
+const LANES: usize = 8;
+
+/// f64 stride of [`PairProps`] in the property table, for gathers.
+const PROPS_STRIDE: usize = core::mem::size_of::<PairProps>() / 8;
+
+/// Queued touching pairs: particle indices i, j and list entry k (from the first entry of the
+/// pass), in list order.
+struct Queue {
+    len: usize,
+    i: [i32; QUEUE_CAP],
+    j: [i32; QUEUE_CAP],
+    k: [i32; QUEUE_CAP],
+}
+
+/// Per-pair constants in the form the scalar law computes them (same roundings).
+#[derive(Clone, Copy)]
+struct LawConsts {
+    two_e: f64,
+    eight_g: f64,
+    four_thirds_e: f64,
+    minus_two_sqrt56_beta: f64,
+    st_over_sn_sqrt: f64,
+    mu: f64,
+}
+
+impl LawConsts {
+    fn of(p: &PairProps) -> Self {
+        LawConsts {
+            two_e: 2.0 * p.e_star,
+            eight_g: 8.0 * p.g_star,
+            four_thirds_e: (4.0 / 3.0) * p.e_star,
+            minus_two_sqrt56_beta: -2.0 * SQRT_5_6 * p.beta,
+            st_over_sn_sqrt: p.st_over_sn_sqrt,
+            mu: p.mu,
+        }
+    }
+}
+
+/// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
+/// loop of [`super::force_pass::run_pass`] computes them. `hist` points at the history of list
+/// entry `row[lo]`, three f64 (the tangential displacement, m) per entry.
+///
+/// # Safety
+/// The CPU must support AVX-512 F and VL ([`cpu_supports`]); `hist` must be valid for reads
+/// and writes of 3 f64 per list entry of the rows; `row`, `nbr` must index `inp`'s arrays,
+/// which must have fewer than 2^31 / 3 entries.
+#[target_feature(enable = "avx512f,avx512vl")]
+pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    row: &[u32],
+    nbr: &[u32],
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+) {
+    let lo = out.lo;
+    let hi = lo + out.force.len();
+    let hist_base = row[lo] as usize;
+    let mut q = Queue {
+        len: 0,
+        i: [0; QUEUE_CAP],
+        j: [0; QUEUE_CAP],
+        k: [0; QUEUE_CAP],
+    };
+    let single = LawConsts::of(props.pair(0, 0));
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let zero = _mm512_setzero_pd();
+    for i in lo..hi {
+        let (s, e) = (row[i] as usize, row[i + 1] as usize);
+        if s == e {
+            continue;
+        }
+        let x = inp.pos[i];
+        let xi = [
+            _mm512_set1_pd(x.x),
+            _mm512_set1_pd(x.y),
+            _mm512_set1_pd(x.z),
+        ];
+        let ri = _mm512_set1_pd(inp.radius[i]);
+        let iv = _mm256_set1_epi32(i as i32);
+        let mut k = s;
+        while k < e {
+            // eight list entries at once: which touch (the scalar test `dist2 >= rs^2` negated,
+            // NaN counting as touching as it does there)
+            let m = (e - k).min(LANES);
+            let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
+            let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
+            let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
+            let xj = gather3(mask, times3(jv), inp.pos);
+            let rj = gather(mask, jv, inp.radius.as_ptr());
+            let d = sub3(&xi, &xj);
+            let rs = add(ri, rj);
+            let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
+            // not touching: a new contact starts without history (LIGGGHTS)
+            let apart = mask & !touch;
+            if apart != 0 {
+                let h3 = times3(kv);
+                _mm512_mask_i32scatter_pd::<8>(hist, apart, h3, zero);
+                _mm512_mask_i32scatter_pd::<8>(hist.add(1), apart, h3, zero);
+                _mm512_mask_i32scatter_pd::<8>(hist.add(2), apart, h3, zero);
+            }
+            // compressed in registers, stored whole (the queue has room): a compressing store to
+            // memory is slow on Intel cores
+            let n = q.len;
+            _mm256_storeu_si256(q.i.as_mut_ptr().add(n) as *mut __m256i, iv);
+            let (jc, kc) = (
+                _mm256_maskz_compress_epi32(touch, jv),
+                _mm256_maskz_compress_epi32(touch, kv),
+            );
+            _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
+            _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
+            q.len += touch.count_ones() as usize;
+            if q.len >= QUEUE {
+                evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+                q.len = 0;
+            }
+            k += LANES;
+        }
+    }
+    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+}
+
+/// 3 a, lane by lane (offsets of x components in arrays of `DVec3` viewed as f64).
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+fn times3(a: __m256i) -> __m256i {
+    _mm256_add_epi32(_mm256_add_epi32(a, a), a)
+}
+
+/// Forces, torques and new histories of one vector of contacts.
+struct Lanes {
+    f: [[f64; LANES]; 3],
+    ti: [[f64; LANES]; 3],
+    tj: [[f64; LANES]; 3],
+}
+
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+    q: &Queue,
+    single: &LawConsts,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+    hi: usize,
+) {
+    let lo = out.lo;
+    let mut lanes = Lanes {
+        f: [[0.0; LANES]; 3],
+        ti: [[0.0; LANES]; 3],
+        tj: [[0.0; LANES]; 3],
+    };
+    let mut c = 0;
+    while c < q.len {
+        let m = (q.len - c).min(LANES);
+        let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
+        contact_lanes::<KEEP_ATTRACTIVE>(q, c, mask, single, props, inp, hist, &mut lanes);
+        for l in 0..m {
+            let i = q.i[c + l] as usize;
+            let j = q.j[c + l] as usize;
+            let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
+            let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
+            let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
+            out.force[i - lo] += f;
+            out.torque[i - lo] += ti;
+            if SPILL && j >= hi {
+                let s = j - hi;
+                out.spill_force[s] -= f;
+                out.spill_torque[s] += tj;
+                out.spill_used = out.spill_used.max(s + 1);
+            } else {
+                out.force[j - lo] -= f;
+                out.torque[j - lo] += tj;
+            }
+        }
+        c += LANES;
+    }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather(mask: __mmask8, idx: __m256i, base: *const f64) -> __m512d {
+    _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), mask, idx, base)
+}
+
+/// The three components of a `[DVec3]` (repr(C): x, y, z) at the f64 offsets `idx3`.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn gather3(mask: __mmask8, idx3: __m256i, v: &[DVec3]) -> [__m512d; 3] {
+    let b = v.as_ptr() as *const f64;
+    [
+        gather(mask, idx3, b),
+        gather(mask, idx3, b.add(1)),
+        gather(mask, idx3, b.add(2)),
+    ]
+}
+
+/// Eight queue entries from `c` (the queue arrays have room past `len`).
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn load8(a: &[i32; QUEUE_CAP], c: usize) -> __m256i {
+    debug_assert!(c + LANES <= QUEUE_CAP);
+    _mm256_loadu_si256(a.as_ptr().add(c) as *const __m256i)
+}
+
+/// -a by flipping the sign bit, as scalar negation does.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn neg(a: __m512d) -> __m512d {
+    _mm512_castsi512_pd(_mm512_xor_si512(
+        _mm512_castpd_si512(a),
+        _mm512_set1_epi64(i64::MIN),
+    ))
+}
+
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn add(a: __m512d, b: __m512d) -> __m512d {
+    _mm512_add_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn sub(a: __m512d, b: __m512d) -> __m512d {
+    _mm512_sub_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn mul(a: __m512d, b: __m512d) -> __m512d {
+    _mm512_mul_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn div(a: __m512d, b: __m512d) -> __m512d {
+    _mm512_div_pd(a, b)
+}
+/// (a·b) evaluated as glam does: (a_x b_x + a_y b_y) + a_z b_z.
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn dot(a: &[__m512d; 3], b: &[__m512d; 3]) -> __m512d {
+    add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+}
+/// a × b as glam: (a_y b_z - b_y a_z, a_z b_x - b_z a_x, a_x b_y - b_x a_y).
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn cross(a: &[__m512d; 3], b: &[__m512d; 3]) -> [__m512d; 3] {
+    [
+        sub(mul(a[1], b[2]), mul(b[1], a[2])),
+        sub(mul(a[2], b[0]), mul(b[2], a[0])),
+        sub(mul(a[0], b[1]), mul(b[0], a[1])),
+    ]
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn scale3(a: &[__m512d; 3], s: __m512d) -> [__m512d; 3] {
+    [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn sub3(a: &[__m512d; 3], b: &[__m512d; 3]) -> [__m512d; 3] {
+    [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
+}
+#[inline]
+#[target_feature(enable = "avx512f")]
+fn add3(a: &[__m512d; 3], b: &[__m512d; 3]) -> [__m512d; 3] {
+    [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
+}
+
+/// One vector of queued contacts `c..c + 8` (lanes outside `mask` are computed on zeros and
+/// dropped): the scalar kinematics of `run_pass`, then [`crate::laws::ContactLaw::contact`]
+/// with `HertzMindlin` and `TotalHistory`, operation for operation.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
+    q: &Queue,
+    c: usize,
+    mask: __mmask8,
+    single: &LawConsts,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+    lanes: &mut Lanes,
+) {
+    let (i1, j1) = (load8(&q.i, c), load8(&q.j, c));
+    let (i3, j3, h3) = (times3(i1), times3(j1), times3(load8(&q.k, c)));
+
+    let xi = gather3(mask, i3, inp.pos);
+    let xj = gather3(mask, j3, inp.pos);
+    let ri = gather(mask, i1, inp.radius.as_ptr());
+    let rj = gather(mask, j1, inp.radius.as_ptr());
+    let mi = gather(mask, i1, inp.mass.as_ptr());
+    let mj = gather(mask, j1, inp.mass.as_ptr());
+
+    // kinematics (force_pass::run_pass)
+    let d = sub3(&xi, &xj);
+    let rs = add(ri, rj);
+    let dist = _mm512_sqrt_pd(dot(&d, &d));
+    let delta = sub(rs, dist);
+    let inv_dist = div(_mm512_set1_pd(1.0), dist);
+    let n = scale3(&d, inv_dist);
+    let r_eff = div(mul(ri, rj), rs);
+    let m_eff = div(mul(mi, mj), add(mi, mj));
+    let vi = gather3(mask, i3, inp.vel);
+    let vj = gather3(mask, j3, inp.vel);
+    let v_rel = sub3(&vi, &vj);
+    let half = _mm512_set1_pd(0.5);
+    let c_i = sub(ri, mul(half, delta));
+    let c_j = sub(rj, mul(half, delta));
+    let wi = gather3(mask, i3, inp.omega);
+    let wj = gather3(mask, j3, inp.omega);
+
+    // pair constants
+    let k = if props.n_materials() == 1 {
+        [
+            _mm512_set1_pd(single.two_e),
+            _mm512_set1_pd(single.eight_g),
+            _mm512_set1_pd(single.four_thirds_e),
+            _mm512_set1_pd(single.minus_two_sqrt56_beta),
+            _mm512_set1_pd(single.st_over_sn_sqrt),
+            _mm512_set1_pd(single.mu),
+        ]
+    } else {
+        // offsets of the lanes' PairProps in the table viewed as f64
+        let mut p8 = [0i32; LANES];
+        let stride_row = (props.n_materials() + 1) * PROPS_STRIDE;
+        for (l, p) in p8.iter_mut().enumerate().take((q.len - c).min(LANES)) {
+            let (a, b) = (q.i[c + l] as usize, q.j[c + l] as usize);
+            *p = (inp.material[a] as usize * stride_row + inp.material[b] as usize * PROPS_STRIDE)
+                as i32;
+        }
+        let p8 = _mm256_loadu_si256(p8.as_ptr() as *const __m256i);
+        let base = props.as_slice().as_ptr() as *const f64;
+        let field = |off: usize| base.add(off / 8);
+        let e = gather(mask, p8, field(core::mem::offset_of!(PairProps, e_star)));
+        let g = gather(mask, p8, field(core::mem::offset_of!(PairProps, g_star)));
+        let beta = gather(mask, p8, field(core::mem::offset_of!(PairProps, beta)));
+        [
+            mul(_mm512_set1_pd(2.0), e),
+            mul(_mm512_set1_pd(8.0), g),
+            mul(_mm512_set1_pd(4.0 / 3.0), e),
+            mul(_mm512_set1_pd(-2.0 * SQRT_5_6), beta),
+            gather(
+                mask,
+                p8,
+                field(core::mem::offset_of!(PairProps, st_over_sn_sqrt)),
+            ),
+            gather(mask, p8, field(core::mem::offset_of!(PairProps, mu))),
+        ]
+    };
+    let [two_e, eight_g, four_thirds_e, mtsb, st_over_sn_sqrt, mu] = k;
+
+    // ContactLaw::contact: normal part (HertzMindlin::normal)
+    let vn = dot(&v_rel, &n);
+    let sqrtval = _mm512_sqrt_pd(mul(r_eff, delta));
+    let sn = mul(two_e, sqrtval);
+    let st = mul(eight_g, sqrtval);
+    let kn = mul(four_thirds_e, sqrtval);
+    let gamma_n = mul(mtsb, _mm512_sqrt_pd(mul(sn, m_eff)));
+    let gamma_t = mul(gamma_n, st_over_sn_sqrt);
+    let fn_elastic = mul(kn, delta);
+    let mut fn_total = sub(fn_elastic, mul(gamma_n, vn));
+    let zero = _mm512_setzero_pd();
+    if !KEEP_ATTRACTIVE {
+        let attractive = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(fn_total, zero);
+        fn_total = _mm512_mask_blend_pd(attractive, fn_total, zero);
+    }
+    let mut force = scale3(&n, fn_total);
+
+    // tangential kinematics
+    let vt = sub3(&v_rel, &scale3(&n, vn));
+    let w = add3(&scale3(&wi, c_i), &scale3(&wj, c_j));
+    let vtr = sub3(&vt, &cross(&w, &n));
+
+    // TotalHistory::tangential
+    let xi0 = [
+        gather(mask, h3, hist),
+        gather(mask, h3, hist.add(1)),
+        gather(mask, h3, hist.add(2)),
+    ];
+    let dt = _mm512_set1_pd(inp.dt);
+    let mut s = add3(&xi0, &scale3(&vtr, dt));
+    s = sub3(&s, &scale3(&n, dot(&s, &n)));
+    let mut ft = scale3(&s, neg(st));
+    let ft_shear2 = dot(&ft, &ft);
+    let ft_friction = mul(mu, _mm512_abs_pd(fn_total));
+    let sliding = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(ft_shear2, mul(ft_friction, ft_friction));
+    let s_zero = _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(s[0], zero)
+        & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(s[1], zero)
+        & _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(s[2], zero);
+    let capped = sliding & !s_zero;
+    let stopped = sliding & s_zero;
+    // sticking: viscous damping
+    let ft_stick = sub3(&ft, &scale3(&vtr, gamma_t));
+    if sliding == 0 {
+        ft = ft_stick;
+    } else {
+        // sliding: scale back onto the Coulomb cone (the square root and the division only
+        // when a lane slides)
+        let ratio = div(ft_friction, _mm512_sqrt_pd(ft_shear2));
+        let ft_cap = scale3(&ft, ratio);
+        let s_cap = scale3(&s, ratio);
+        for a in 0..3 {
+            ft[a] = _mm512_mask_blend_pd(sliding, ft_stick[a], ft_cap[a]);
+            ft[a] = _mm512_mask_blend_pd(stopped, ft[a], zero);
+            s[a] = _mm512_mask_blend_pd(capped, s[a], s_cap[a]);
+        }
+    }
+    _mm512_mask_i32scatter_pd::<8>(hist, mask, h3, s[0]);
+    _mm512_mask_i32scatter_pd::<8>(hist.add(1), mask, h3, s[1]);
+    _mm512_mask_i32scatter_pd::<8>(hist.add(2), mask, h3, s[2]);
+
+    force = add3(&force, &ft);
+    let nxf = cross(&n, &ft);
+    let mnxf = [neg(nxf[0]), neg(nxf[1]), neg(nxf[2])];
+    let torque_i = scale3(&mnxf, c_i);
+    let torque_j = scale3(&mnxf, c_j);
+    for a in 0..3 {
+        _mm512_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
+        _mm512_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);
+        _mm512_storeu_pd(lanes.tj[a].as_mut_ptr(), torque_j[a]);
+    }
+}

@@ -1,0 +1,78 @@
+//! Which code evaluates the particle–particle contacts: the scalar reference loop, or the
+//! AVX-512 kernel ([`super::avx512_pairs`]) where the CPU has it and the contact law is one it
+//! implements. Chosen at run time; both give identical bits, so the choice is about speed only.
+
+use crate::laws::ContactLaw;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairKernel {
+    Scalar,
+    Avx512,
+}
+
+impl PairKernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            PairKernel::Scalar => "scalar",
+            PairKernel::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether this CPU has the instructions of the kernel.
+    pub fn cpu_supports(self) -> bool {
+        match self {
+            PairKernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            PairKernel::Avx512 => super::avx512_pairs::cpu_supports(),
+            #[cfg(not(target_arch = "x86_64"))]
+            PairKernel::Avx512 => false,
+        }
+    }
+
+    /// Why the kernel cannot run law `M` here, or `None` if it can.
+    pub fn unavailable_for<M: ContactLaw>(self) -> Option<&'static str> {
+        match self {
+            PairKernel::Scalar => None,
+            PairKernel::Avx512 if !self.cpu_supports() => {
+                Some("this CPU lacks AVX-512 F or VL (see the flags in /proc/cpuinfo)")
+            }
+            PairKernel::Avx512 if M::VECTOR_HERTZ.is_none() => Some(
+                "the AVX-512 kernel implements hertz_mindlin with tangential = \"total\" and no \
+                 rolling_resistance only",
+            ),
+            PairKernel::Avx512 => None,
+        }
+    }
+
+    /// The fastest kernel that runs law `M` on this CPU.
+    pub fn best_for<M: ContactLaw>() -> Self {
+        if PairKernel::Avx512.unavailable_for::<M>().is_none() {
+            PairKernel::Avx512
+        } else {
+            PairKernel::Scalar
+        }
+    }
+}
+
+/// A kernel choice as given on a command line: `auto` (the best for the law on this CPU),
+/// `scalar` or `avx512`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KernelChoice {
+    #[default]
+    Auto,
+    Fixed(PairKernel),
+}
+
+impl std::str::FromStr for KernelChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(KernelChoice::Auto),
+            "scalar" => Ok(KernelChoice::Fixed(PairKernel::Scalar)),
+            "avx512" => Ok(KernelChoice::Fixed(PairKernel::Avx512)),
+            _ => Err(format!(
+                "unknown pair kernel '{s}': expected auto, scalar or avx512"
+            )),
+        }
+    }
+}

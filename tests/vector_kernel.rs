@@ -1,0 +1,269 @@
+//! The AVX-512 pair kernel against the scalar one (performance issue). The kernel performs the
+//! scalar code's IEEE operations in the scalar code's order, so the two must give identical
+//! bits: step by step (positions, velocities, forces, torques, contact histories) and over a
+//! whole discharge (identical output files). Identical bits are the strongest form of "agree to
+//! round-off and are statistically equivalent"; the regression gate needs no separate check.
+//!
+//! On a CPU without AVX-512 the kernel cannot run: the comparisons then say so on stdout and
+//! check only that asking for the kernel is a clear error.
+
+mod common;
+
+use common::{Frictional, FRICTIONAL};
+use freshdem::engine::{KernelChoice, PairKernel, Sphere, World};
+use freshdem::laws::*;
+use freshdem::run::native::{build_world, insertion_spheres};
+use freshdem::scene::{load_scene, Setup};
+use std::path::Path;
+use std::process::Command;
+
+fn small_setup() -> Setup {
+    let loaded = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
+    Setup::new(&loaded).unwrap()
+}
+
+/// A settled packing of the small funnel (1200 spheres, many contacts and wall contacts).
+fn packed(setup: &Setup) -> Vec<Sphere> {
+    let mut w = build_world(setup, FRICTIONAL, &insertion_spheres(setup)).unwrap();
+    for _ in 0..(0.25 / w.dt) as usize {
+        w.step();
+    }
+    w.spheres()
+}
+
+fn with_kernel<M: ContactLaw>(
+    setup: &Setup,
+    law: M,
+    spheres: &[Sphere],
+    kernel: PairKernel,
+    threads: usize,
+) -> World<M> {
+    let mut w = build_world(setup, law, spheres).unwrap();
+    w.set_threads(threads).unwrap();
+    assert_eq!(w.set_kernel(KernelChoice::Fixed(kernel)), Ok(kernel));
+    w
+}
+
+/// True if the vector kernel can run here; otherwise prints why and checks the error.
+fn vector_kernel_here<M: ContactLaw>(setup: &Setup, law: M) -> bool {
+    if PairKernel::Avx512.cpu_supports() {
+        return true;
+    }
+    let mut w = build_world(setup, law, &insertion_spheres(setup)).unwrap();
+    let err = w
+        .set_kernel(KernelChoice::Fixed(PairKernel::Avx512))
+        .unwrap_err();
+    assert!(err.contains("AVX-512"), "{err}");
+    assert_eq!(w.kernel(), PairKernel::Scalar);
+    println!("NOT MEASURED: this CPU has no AVX-512, the vector kernel was not compared");
+    false
+}
+
+/// Steps both worlds `closed` steps with the gate closed and `open` steps after it opens,
+/// asserting identical state after every step. Returns the touching pairs seen (summed over
+/// the steps), to show that the comparison exercised contacts.
+fn assert_same_bits<M: ContactLaw>(
+    a: &mut World<M>,
+    b: &mut World<M>,
+    closed: usize,
+    open: usize,
+) -> usize {
+    let mut touching = 0;
+    for k in 0..closed + open {
+        if k == closed {
+            a.open_gate();
+            b.open_gate();
+        }
+        a.step();
+        b.step();
+        let (p, q) = (&a.particles, &b.particles);
+        assert!(
+            p.pos == q.pos && p.vel == q.vel && p.omega == q.omega,
+            "state differs after step {k}"
+        );
+        assert!(
+            p.force == q.force && p.torque == q.torque,
+            "forces differ after step {k}"
+        );
+        assert!(
+            a.nlist.hist == b.nlist.hist,
+            "histories differ after step {k}"
+        );
+        touching += a
+            .nlist
+            .hist
+            .iter()
+            .filter(|h| **h != Default::default())
+            .count();
+    }
+    touching
+}
+
+#[test]
+fn the_vector_kernel_gives_the_scalar_bits_step_by_step() {
+    let setup = small_setup();
+    if !vector_kernel_here(&setup, FRICTIONAL) {
+        return;
+    }
+    let spheres = packed(&setup);
+    // the default law of a zero-age scene is the one the kernel implements: auto picks it
+    let auto: World<Frictional> = build_world(&setup, FRICTIONAL, &spheres).unwrap();
+    assert_eq!(auto.kernel(), PairKernel::Avx512);
+    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
+    let touching = assert_same_bits(&mut s, &mut v, 300, 3000);
+    let exits = v.exits.len();
+    println!(
+        "MEASURED 3300 steps, {touching} contact-steps with history, {exits} exits: identical bits"
+    );
+    assert!(
+        touching > 3300 * 1000,
+        "too few contacts exercised: {touching}"
+    );
+    assert!(
+        exits > 0,
+        "the discharge did not start: no flowing contacts compared"
+    );
+}
+
+#[test]
+fn the_vector_kernel_gives_the_scalar_bits_on_two_threads_and_with_the_attractive_force_kept() {
+    let setup = small_setup();
+    if !vector_kernel_here(&setup, FRICTIONAL) {
+        return;
+    }
+    let spheres = packed(&setup);
+    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 2);
+    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 2);
+    assert_same_bits(&mut s, &mut v, 100, 200);
+    // LIGGGHTS `limitForce off`: the other instantiation of the kernel
+    let keep = ContactModel {
+        normal: HertzMindlin::<true>,
+        tangential: TotalHistory,
+        rolling: NoRolling,
+    };
+    let mut s = with_kernel(&setup, keep, &spheres, PairKernel::Scalar, 1);
+    let mut v = with_kernel(&setup, keep, &spheres, PairKernel::Avx512, 1);
+    assert_same_bits(&mut s, &mut v, 100, 200);
+}
+
+/// Two particle materials: the kernel gathers the pair constants per lane.
+#[test]
+fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
+    let setup = small_setup();
+    if !vector_kernel_here(&setup, FRICTIONAL) {
+        return;
+    }
+    let spheres = packed(&setup);
+    let two_materials = |w: &mut World<Frictional>| {
+        let p = *w.props.pair(0, 0);
+        let wall = *w.props.wall(0);
+        let other = |mu: f64, beta: f64, e: f64| {
+            PairProps::new(e * p.e_star, p.g_star, beta, mu, 0.0, 0.0, 0.0)
+        };
+        // rows: material 0, material 1, walls
+        let m01 = other(0.3, 0.5 * p.beta, 1.5);
+        let m11 = other(0.2, 0.25 * p.beta, 2.0);
+        let w1 = PairProps { mu: 0.1, ..wall };
+        w.props = PropTable::new(2, vec![p, m01, wall, m01, m11, w1, wall, w1, wall]);
+        for (i, m) in w.particles.material.iter_mut().enumerate() {
+            *m = (i % 3 == 0) as u16;
+        }
+    };
+    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
+    two_materials(&mut s);
+    two_materials(&mut v);
+    assert_same_bits(&mut s, &mut v, 100, 200);
+}
+
+fn freshdem(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_freshdem"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_whole_discharge_is_identical_with_either_kernel() {
+    if !PairKernel::Avx512.cpu_supports() {
+        println!("NOT MEASURED: this CPU has no AVX-512, the vector kernel was not compared");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let scene = "reference_inputs/vfunnel_small.toml";
+    let run = |kernel: &str| {
+        let out = dir.path().join(kernel);
+        let r = freshdem(&[
+            "run",
+            scene,
+            "--kernel",
+            kernel,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        out
+    };
+    let (s, v) = (run("scalar"), run("avx512"));
+    for f in ["packing.csv", "discharge.csv", "exits.csv"] {
+        assert_eq!(
+            std::fs::read(s.join(f)).unwrap(),
+            std::fs::read(v.join(f)).unwrap(),
+            "{f} differs between the scalar and the vector kernel"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(v.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["pair_kernel"], "avx512");
+    assert_eq!(summary["outcome"], "empty");
+}
+
+#[test]
+fn a_law_the_kernel_does_not_implement_runs_scalar_and_a_bad_kernel_is_an_error() {
+    let setup = small_setup();
+    // YADE's incremental tangential law: not in the kernel
+    let incremental = ContactModel {
+        normal: HertzMindlin::<false>,
+        tangential: IncrementalHistory,
+        rolling: NoRolling,
+    };
+    let mut w = build_world(&setup, incremental, &insertion_spheres(&setup)).unwrap();
+    assert_eq!(
+        w.kernel(),
+        PairKernel::Scalar,
+        "auto must fall back to scalar"
+    );
+    let err = w
+        .set_kernel(KernelChoice::Fixed(PairKernel::Avx512))
+        .unwrap_err();
+    assert!(err.contains("avx512"), "{err}");
+    assert_eq!(w.kernel(), PairKernel::Scalar);
+
+    let r = freshdem(&[
+        "run",
+        "reference_inputs/vfunnel_small.toml",
+        "--kernel",
+        "gpu",
+        "--out",
+        "not_written",
+    ]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("--kernel") && err.contains("auto, scalar or avx512"),
+        "{err}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("reference_inputs/vfunnel_small.toml").unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, format!("{text}\n[parallel]\nkernel = \"fast\"\n")).unwrap();
+    let r = freshdem(&["check", bad.to_str().unwrap()]);
+    assert!(!r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("parallel.kernel") && err.contains("bad.toml") && err.contains("fast"),
+        "{err}"
+    );
+}
