@@ -77,8 +77,10 @@ fn flow_time_rises_with_elapsed_time_faster_when_warmer_and_remixing_recovers_pa
         "20,10,30",
         "--remix-at",
         "60",
+        // 6 seeds: with 4, one seed's transient jam at 60 min (t95 0.553 s against 0.45-0.48 s
+        // for the others) put the paired 60 -> 120 min bound at -0.020 s, below the -1% line
         "--seeds",
-        "4",
+        "6",
         "--out",
         out.to_str().unwrap(),
         "--cache",

@@ -163,163 +163,151 @@ fn refined(base: &crate::scene::LoadedScene, base_setup: &Setup, n: usize) -> Re
     Setup::new(&l).map_err(|e| Error::Other(format!("size {n}: {e}")))
 }
 
-/// Native: settles `settle` seconds from the insertion lattice (untimed, one thread) to a dense
-/// packing, then times `steps` steps from that packing at rest with the gate closed ("settle":
-/// a packed bed, as in the second half of the settling phase) and `steps` steps with the gate
-/// open ("discharge") on `threads` threads. The peak resident memory is taken over these timed
-/// runs only (the settling world is dropped and the peak reset first). With one thread it then
-/// times the step against the same step compiled without the optional effect stages, on two
-/// identical worlds in alternating chunks of 100 steps (so that both see the same machine load).
-fn native(
-    setup: &Setup,
+/// What one native timing does (see [`native`]).
+struct NativeJob<'a> {
+    setup: &'a Setup,
     steps: u64,
     settle: f64,
     threads: usize,
     kernel: PairKernel,
     with_compiled_out: bool,
     against_scalar: bool,
-) -> Result<NativeTimes> {
-    struct Job<'a> {
-        setup: &'a Setup,
-        steps: u64,
-        settle: f64,
-        threads: usize,
-        kernel: PairKernel,
-        with_compiled_out: bool,
-        against_scalar: bool,
-    }
-    impl WithLaw for Job<'_> {
-        type Out = Result<NativeTimes>;
-        fn run<M: ContactLaw>(self, law: M) -> Self::Out {
-            let packed: Vec<Sphere> = {
-                let start = insertion_spheres(self.setup);
-                let mut w = build_world(self.setup, law, &start)?;
-                w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
-                let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
-                for _ in 0..(self.settle / w.dt) as u64 {
-                    w.step();
-                    dog.check(&w)?;
-                }
-                w.spheres()
-                    .into_iter()
-                    .map(|s| Sphere {
-                        vel: glam::DVec3::ZERO,
-                        omega: glam::DVec3::ZERO,
-                        ..s
-                    })
-                    .collect()
-            };
-            let make = |open: bool| -> Result<World<M>> {
-                let mut w = build_world(self.setup, law, &packed)?;
-                w.set_threads(self.threads)
-                    .map_err(|e| Error::Other(e.to_string()))?;
-                w.set_kernel(KernelChoice::Fixed(self.kernel))
-                    .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                if open {
-                    w.open_gate();
-                }
-                Ok(w)
-            };
-            // CPU time of this thread: not inflated by other jobs on the machine (but it
-            // leaves out a worker thread: two threads are judged on wall time)
-            let timed = |open: bool| -> Result<(f64, f64)> {
-                let mut w = make(open)?;
-                let t0 = thread_cpu_time();
-                let wall0 = Instant::now();
-                let mut ps = 0.0;
-                for _ in 0..self.steps {
-                    w.step();
-                    ps += w.particles.len() as f64;
-                }
-                let wall = wall0.elapsed().as_secs_f64().max(1e-9);
-                Ok((ps / (thread_cpu_time() - t0).max(1e-9), ps / wall))
-            };
-            reset_peak_rss();
-            let (settle, settle_wall) = timed(false)?;
-            let (discharge, discharge_wall) = timed(true)?;
-            let rss = peak_rss();
-            // two worlds from the same packing, `a` with this kernel and the full step, `b` with
-            // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
-            // in alternating chunks so that both see the same machine load: CPU throughputs of
-            // (a, b) for the settle and the discharge
-            let alternating =
-                |kernel_b: PairKernel, strip_b: bool| -> Result<(Throughput, Throughput)> {
-                    let mut phases = [(0.0, 0.0); 2];
-                    for (phase, open) in phases.iter_mut().zip([false, true]) {
-                        let (mut a, mut b) = (make(open)?, make(open)?);
-                        b.set_kernel(KernelChoice::Fixed(kernel_b))
-                            .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                        let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
-                        const CHUNK: u64 = 100;
-                        let mut done = 0;
-                        while done < self.steps {
-                            let k = CHUNK.min(self.steps - done);
-                            let t0 = thread_cpu_time();
-                            for _ in 0..k {
-                                a.step();
-                                ps_a += a.particles.len() as f64;
-                            }
-                            let t1 = thread_cpu_time();
-                            for _ in 0..k {
-                                if strip_b {
-                                    b.step_without_optional_effects();
-                                } else {
-                                    b.step();
-                                }
-                                ps_b += b.particles.len() as f64;
-                            }
-                            cpu_b += thread_cpu_time() - t1;
-                            cpu_a += t1 - t0;
-                            done += k;
+    /// The settled packing of an earlier timing of the same size (settled anew if `None`).
+    packed: Option<&'a [Sphere]>,
+}
+
+/// Native: settles `settle` seconds from the insertion lattice (untimed, one thread) to a dense
+/// packing (or takes `packed`), then times `steps` steps from that packing at rest with the gate closed ("settle":
+/// a packed bed, as in the second half of the settling phase) and `steps` steps with the gate
+/// open ("discharge") on `threads` threads. The peak resident memory is taken over these timed
+/// runs only (the settling world is dropped and the peak reset first). With one thread it then
+/// times the step against the same step compiled without the optional effect stages, on two
+/// identical worlds in alternating chunks of 100 steps (so that both see the same machine load).
+fn native(job: NativeJob<'_>) -> Result<NativeTimes> {
+    dispatch(job.setup, job)
+}
+
+impl WithLaw for NativeJob<'_> {
+    type Out = Result<NativeTimes>;
+    fn run<M: ContactLaw>(self, law: M) -> Self::Out {
+        let packed: Vec<Sphere> = if let Some(p) = self.packed {
+            p.to_vec()
+        } else {
+            let start = insertion_spheres(self.setup);
+            let mut w = build_world(self.setup, law, &start)?;
+            w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
+            let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
+            for _ in 0..(self.settle / w.dt) as u64 {
+                w.step();
+                dog.check(&w)?;
+            }
+            w.spheres()
+                .into_iter()
+                .map(|s| Sphere {
+                    vel: glam::DVec3::ZERO,
+                    omega: glam::DVec3::ZERO,
+                    ..s
+                })
+                .collect()
+        };
+        let make = |open: bool| -> Result<World<M>> {
+            let mut w = build_world(self.setup, law, &packed)?;
+            w.set_threads(self.threads)
+                .map_err(|e| Error::Other(e.to_string()))?;
+            w.set_kernel(KernelChoice::Fixed(self.kernel))
+                .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
+            if open {
+                w.open_gate();
+            }
+            Ok(w)
+        };
+        // CPU time of this thread: not inflated by other jobs on the machine (but it
+        // leaves out a worker thread: two threads are judged on wall time)
+        let timed = |open: bool| -> Result<(f64, f64)> {
+            let mut w = make(open)?;
+            let t0 = thread_cpu_time();
+            let wall0 = Instant::now();
+            let mut ps = 0.0;
+            for _ in 0..self.steps {
+                w.step();
+                ps += w.particles.len() as f64;
+            }
+            let wall = wall0.elapsed().as_secs_f64().max(1e-9);
+            Ok((ps / (thread_cpu_time() - t0).max(1e-9), ps / wall))
+        };
+        reset_peak_rss();
+        let (settle, settle_wall) = timed(false)?;
+        let (discharge, discharge_wall) = timed(true)?;
+        let rss = peak_rss();
+        // two worlds from the same packing, `a` with this kernel and the full step, `b` with
+        // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
+        // in alternating chunks so that both see the same machine load: CPU throughputs of
+        // (a, b) for the settle and the discharge
+        let alternating =
+            |kernel_b: PairKernel, strip_b: bool| -> Result<(Throughput, Throughput)> {
+                let mut phases = [(0.0, 0.0); 2];
+                for (phase, open) in phases.iter_mut().zip([false, true]) {
+                    let (mut a, mut b) = (make(open)?, make(open)?);
+                    b.set_kernel(KernelChoice::Fixed(kernel_b))
+                        .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
+                    let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
+                    const CHUNK: u64 = 100;
+                    let mut done = 0;
+                    while done < self.steps {
+                        let k = CHUNK.min(self.steps - done);
+                        let t0 = thread_cpu_time();
+                        for _ in 0..k {
+                            a.step();
+                            ps_a += a.particles.len() as f64;
                         }
-                        *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
+                        let t1 = thread_cpu_time();
+                        for _ in 0..k {
+                            if strip_b {
+                                b.step_without_optional_effects();
+                            } else {
+                                b.step();
+                            }
+                            ps_b += b.particles.len() as f64;
+                        }
+                        cpu_b += thread_cpu_time() - t1;
+                        cpu_a += t1 - t0;
+                        done += k;
                     }
-                    let [(sa, sb), (da, db)] = phases;
-                    Ok((
-                        Throughput {
-                            settle: sa,
-                            discharge: da,
-                        },
-                        Throughput {
-                            settle: sb,
-                            discharge: db,
-                        },
-                    ))
-                };
-            let compiled_out = if self.with_compiled_out {
-                Some(alternating(self.kernel, true)?)
-            } else {
-                None
+                    *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
+                }
+                let [(sa, sb), (da, db)] = phases;
+                Ok((
+                    Throughput {
+                        settle: sa,
+                        discharge: da,
+                    },
+                    Throughput {
+                        settle: sb,
+                        discharge: db,
+                    },
+                ))
             };
-            let against_scalar = match self.against_scalar {
-                true => Some(alternating(PairKernel::Scalar, false)?),
-                false => None,
-            };
-            Ok(NativeTimes {
-                cpu: Throughput { settle, discharge },
-                wall: Throughput {
-                    settle: settle_wall,
-                    discharge: discharge_wall,
-                },
-                compiled_out,
-                against_scalar,
-                peak_rss: rss,
-                packed,
-            })
-        }
-    }
-    dispatch(
-        setup,
-        Job {
-            setup,
-            steps,
-            settle,
-            threads,
-            kernel,
-            with_compiled_out,
+        let compiled_out = if self.with_compiled_out {
+            Some(alternating(self.kernel, true)?)
+        } else {
+            None
+        };
+        let against_scalar = match self.against_scalar {
+            true => Some(alternating(PairKernel::Scalar, false)?),
+            false => None,
+        };
+        Ok(NativeTimes {
+            cpu: Throughput { settle, discharge },
+            wall: Throughput {
+                settle: settle_wall,
+                discharge: discharge_wall,
+            },
+            compiled_out,
             against_scalar,
-        },
-    )
+            peak_rss: rss,
+            packed,
+        })
+    }
 }
 
 fn packing_of(s: &[Sphere]) -> Vec<PackedParticle> {
@@ -411,7 +399,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         } else {
             refined(&base, &base_setup, n)?
         };
-        let mut packed = Vec::new();
+        let mut packed: Option<Vec<Sphere>> = None;
         for &threads in &a.threads {
             for &kernel in &kernels {
                 eprintln!(
@@ -423,15 +411,16 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 let against_scalar = threads == 1
                     && kernel != PairKernel::Scalar
                     && kernels.contains(&PairKernel::Scalar);
-                let nt = native(
-                    &setup,
-                    a.steps,
-                    a.settle,
+                let nt = native(NativeJob {
+                    setup: &setup,
+                    steps: a.steps,
+                    settle: a.settle,
                     threads,
                     kernel,
                     with_compiled_out,
                     against_scalar,
-                )?;
+                    packed: packed.as_deref(),
+                })?;
                 rows.push(Row {
                     n,
                     radius: setup.r_max,
@@ -459,9 +448,10 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         native: None,
                     });
                 }
-                packed = nt.packed;
+                packed = Some(nt.packed);
             }
         }
+        let packed = packed.unwrap_or_default();
         for &e in &peers {
             eprintln!("[bench] N = {n}: {e}");
             let settle = peer(&setup, e, &packed, a.steps, true)?;
