@@ -140,10 +140,12 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
             // not touching: a new contact starts without history (LIGGGHTS)
             let apart = mask & !touch;
             if apart != 0 {
-                let h3 = times3(kv);
-                _mm512_mask_i32scatter_pd::<8>(hist, apart, h3, zero);
-                _mm512_mask_i32scatter_pd::<8>(hist.add(1), apart, h3, zero);
-                _mm512_mask_i32scatter_pd::<8>(hist.add(2), apart, h3, zero);
+                // the row's histories are contiguous: three masked stores of 8 f64 each
+                let h = hist.add(3 * (k - hist_base));
+                let bits = SPREAD3[apart as usize];
+                _mm512_mask_storeu_pd(h, bits as u8, zero);
+                _mm512_mask_storeu_pd(h.add(8), (bits >> 8) as u8, zero);
+                _mm512_mask_storeu_pd(h.add(16), (bits >> 16) as u8, zero);
             }
             // compressed in registers, stored whole (the queue has room): a compressing store to
             // memory is slow on Intel cores
@@ -165,6 +167,23 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     }
     evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
 }
+
+/// Bit l of the index set bits 3l, 3l + 1, 3l + 2: a mask over 8 entries of 3 f64 each.
+const SPREAD3: [u32; 256] = {
+    let mut t = [0u32; 256];
+    let mut m = 0;
+    while m < 256 {
+        let mut l = 0;
+        while l < 8 {
+            if m & (1 << l) != 0 {
+                t[m] |= 7 << (3 * l);
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 /// 3 a, lane by lane (offsets of x components in arrays of `DVec3` viewed as f64).
 #[inline]

@@ -354,7 +354,7 @@ impl<M: ContactLaw> World<M> {
         } else {
             (None, None)
         };
-        let order = match (clumps, bonds, excl_bonds) {
+        match (clumps, bonds, excl_bonds) {
             (Some(c), Some(b), true) => self.nlist.rebuild_filtered(
                 &mut self.particles,
                 &self.alive,
@@ -371,13 +371,22 @@ impl<M: ContactLaw> World<M> {
             }
             _ => self.nlist.rebuild(&mut self.particles, &self.alive, team),
         };
-        self.walls.rebuild(
-            &self.particles.pos,
-            &self.particles.radius,
-            skin,
-            order,
-            n_old,
-        );
+        // new index -> old index of the re-ordered particles
+        let order = &self.nlist.order[..];
+        // the wall candidate query and the touching-pair count of the split's cost model are
+        // independent: on two threads they run side by side
+        let walls = &mut self.walls;
+        let p = &self.particles;
+        match self.team.as_ref() {
+            None => walls.rebuild(&p.pos, &p.radius, skin, order, n_old),
+            Some(team) => {
+                let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
+                team.join(
+                    || walls.rebuild(&p.pos, &p.radius, skin, order, n_old),
+                    || touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix),
+                );
+            }
+        }
         if EFFECTS {
             if let Some(c) = self.clumps.as_mut() {
                 c.remap(&self.nlist.order, n_old);
@@ -390,7 +399,12 @@ impl<M: ContactLaw> World<M> {
         self.alive.resize(self.particles.len(), true);
         self.dead_waiting = 0;
         if self.team.is_some() {
-            self.split = self.rebalance();
+            // contacts_prefix is up to date (counted beside the wall query above)
+            self.split = balanced_split(
+                &self.nlist.row,
+                &self.contacts_prefix,
+                self.walls.candidate_rows(),
+            );
         }
     }
 
