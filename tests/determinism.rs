@@ -1,20 +1,10 @@
 //! Determinism: the same scene and seed give byte-identical outputs single-threaded, and a
 //! discharge from the written packing is the discharge of the full run.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn freshdem(args: &[&str]) {
-    let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        r.status.success(),
-        "freshdem {args:?} failed:\n{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
-}
+use common::freshdem_ok as freshdem;
+use std::path::Path;
 
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))

@@ -5,26 +5,11 @@
 
 mod common;
 
-use common::{Frictional, FRICTIONAL};
+use common::{freshdem_ok, gate_small_packed, gate_small_setup, Frictional, FRICTIONAL};
 use freshdem::engine::{Sphere, World};
 use freshdem::run::native::{build_world, insertion_spheres};
-use freshdem::scene::{load_scene, Setup};
-use std::path::Path;
+use freshdem::scene::Setup;
 use std::process::Command;
-
-fn small_setup() -> Setup {
-    let loaded = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
-    Setup::new(&loaded).unwrap()
-}
-
-/// A settled packing of the small funnel (1200 spheres, many contacts and wall contacts).
-fn packed(setup: &Setup) -> Vec<Sphere> {
-    let mut w = build_world(setup, FRICTIONAL, &insertion_spheres(setup)).unwrap();
-    for _ in 0..(0.25 / w.dt) as usize {
-        w.step();
-    }
-    w.spheres()
-}
 
 fn world(setup: &Setup, spheres: &[Sphere], threads: usize) -> World<Frictional> {
     let mut w = build_world(setup, FRICTIONAL, spheres).unwrap();
@@ -47,8 +32,8 @@ fn max_gap(a: &World<Frictional>, b: &World<Frictional>, r: f64) -> f64 {
 
 #[test]
 fn two_threads_agree_with_one_to_round_off_over_the_first_steps() {
-    let setup = small_setup();
-    let spheres = packed(&setup);
+    let setup = gate_small_setup();
+    let spheres = gate_small_packed(&setup);
     let mut one = world(&setup, &spheres, 1);
     let mut two = world(&setup, &spheres, 2);
     let n = two.particles.len();
@@ -106,18 +91,6 @@ fn two_threads_agree_with_one_to_round_off_over_the_first_steps() {
     assert_eq!(one.particles.len(), two.particles.len());
 }
 
-fn freshdem(args: &[&str]) {
-    let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        r.status.success(),
-        "freshdem {args:?} failed:\n{}",
-        String::from_utf8_lossy(&r.stderr)
-    );
-}
-
 #[test]
 fn two_thread_runs_are_deterministic_and_say_so() {
     let dir = tempfile::tempdir().unwrap();
@@ -125,7 +98,7 @@ fn two_thread_runs_are_deterministic_and_say_so() {
     let a = dir.path().join("a");
     let b = dir.path().join("b");
     for d in [&a, &b] {
-        freshdem(&[
+        freshdem_ok(&[
             "run",
             scene,
             "--threads",
@@ -188,7 +161,7 @@ fn a_bad_thread_count_is_an_error_naming_the_field() {
 /// without the optional effect stages; it must be the same physics, bit for bit.
 #[test]
 fn the_step_without_optional_effect_stages_is_the_same_physics() {
-    let setup = small_setup();
+    let setup = gate_small_setup();
     let spheres = insertion_spheres(&setup);
     let mut full = world(&setup, &spheres, 1);
     let mut bare = world(&setup, &spheres, 1);

@@ -9,27 +9,12 @@
 
 mod common;
 
-use common::{Frictional, FRICTIONAL};
+use common::{gate_small_packed, gate_small_setup, Frictional, FRICTIONAL};
 use freshdem::engine::{KernelChoice, PairKernel, Sphere, World};
 use freshdem::laws::*;
 use freshdem::run::native::{build_world, insertion_spheres};
-use freshdem::scene::{load_scene, Setup};
-use std::path::Path;
+use freshdem::scene::Setup;
 use std::process::Command;
-
-fn small_setup() -> Setup {
-    let loaded = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
-    Setup::new(&loaded).unwrap()
-}
-
-/// A settled packing of the small funnel (1200 spheres, many contacts and wall contacts).
-fn packed(setup: &Setup) -> Vec<Sphere> {
-    let mut w = build_world(setup, FRICTIONAL, &insertion_spheres(setup)).unwrap();
-    for _ in 0..(0.25 / w.dt) as usize {
-        w.step();
-    }
-    w.spheres()
-}
 
 fn with_kernel<M: ContactLaw>(
     setup: &Setup,
@@ -101,11 +86,11 @@ fn assert_same_bits<M: ContactLaw>(
 
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_step_by_step() {
-    let setup = small_setup();
+    let setup = gate_small_setup();
     if !vector_kernel_here(&setup, FRICTIONAL) {
         return;
     }
-    let spheres = packed(&setup);
+    let spheres = gate_small_packed(&setup);
     // the default law of a zero-age scene is the one the kernel implements: auto picks it
     let auto: World<Frictional> = build_world(&setup, FRICTIONAL, &spheres).unwrap();
     assert_eq!(auto.kernel(), PairKernel::Avx512);
@@ -128,11 +113,11 @@ fn the_vector_kernel_gives_the_scalar_bits_step_by_step() {
 
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_on_two_threads_and_with_the_attractive_force_kept() {
-    let setup = small_setup();
+    let setup = gate_small_setup();
     if !vector_kernel_here(&setup, FRICTIONAL) {
         return;
     }
-    let spheres = packed(&setup);
+    let spheres = gate_small_packed(&setup);
     let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 2);
     let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 2);
     assert_same_bits(&mut s, &mut v, 100, 200);
@@ -150,11 +135,11 @@ fn the_vector_kernel_gives_the_scalar_bits_on_two_threads_and_with_the_attractiv
 /// Two particle materials: the kernel gathers the pair constants per lane.
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
-    let setup = small_setup();
+    let setup = gate_small_setup();
     if !vector_kernel_here(&setup, FRICTIONAL) {
         return;
     }
-    let spheres = packed(&setup);
+    let spheres = gate_small_packed(&setup);
     let two_materials = |w: &mut World<Frictional>| {
         let p = *w.props.pair(0, 0);
         let wall = *w.props.wall(0);
@@ -222,7 +207,7 @@ fn a_whole_discharge_is_identical_with_either_kernel() {
 
 #[test]
 fn a_law_the_kernel_does_not_implement_runs_scalar_and_a_bad_kernel_is_an_error() {
-    let setup = small_setup();
+    let setup = gate_small_setup();
     // YADE's incremental tangential law: not in the kernel
     let incremental = ContactModel {
         normal: HertzMindlin::<false>,

@@ -3,8 +3,8 @@
 
 use freshdem::engine::{Sphere, World};
 use freshdem::laws::*;
-use freshdem::run::native::build_world;
-use freshdem::scene::{parse_scene, Setup};
+use freshdem::run::native::{build_world, insertion_spheres};
+use freshdem::scene::{load_scene, parse_scene, Setup};
 use glam::DVec3;
 use std::path::Path;
 
@@ -141,3 +141,32 @@ pub fn hertz_impact(m_eff: f64, r_eff: f64, e_star: f64, v: f64) -> (f64, f64, f
 }
 pub mod curves;
 pub mod peers;
+
+/// The regression gate's small funnel (reference_inputs/gate_small.toml).
+pub fn gate_small_setup() -> Setup {
+    let loaded = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
+    Setup::new(&loaded).unwrap()
+}
+
+/// A settled packing of the small funnel (1200 spheres, many contacts and wall contacts):
+/// 0.25 s from the insertion lattice with the gate closed.
+pub fn gate_small_packed(setup: &Setup) -> Vec<Sphere> {
+    let mut w = build_world(setup, FRICTIONAL, &insertion_spheres(setup)).unwrap();
+    for _ in 0..(0.25 / w.dt) as usize {
+        w.step();
+    }
+    w.spheres()
+}
+
+/// Runs the freshdem binary of this build; panics with its stderr if it fails.
+pub fn freshdem_ok(args: &[&str]) {
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_freshdem"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        r.status.success(),
+        "freshdem {args:?} failed:\n{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+}
