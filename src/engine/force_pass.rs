@@ -179,6 +179,11 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
         if std::mem::size_of::<HistOf<M>>() != 3 * std::mem::size_of::<f64>() {
             return false;
         }
+        // the kernel's gathers take 32-bit offsets of 3 f64 per particle and per list entry
+        let limit = (i32::MAX / 3) as usize;
+        if inp.pos.len() > limit || rows.nbr.len() > limit {
+            return false;
+        }
         let hist = rows.hist.as_mut_ptr() as *mut f64;
         // SAFETY: the caller set `vector` only after `cpu_supports()`; `hist` covers the
         // entries row[lo]..row[hi] (3 f64 each, checked above) and is borrowed mutably by
