@@ -79,13 +79,7 @@ pub struct FillArgs {
 
 /// Loads and resolves a scene.
 pub fn setup_of(scene: &Path) -> Result<Setup> {
-    setup_with_threads(scene, None)
-}
-
-/// The scene's setup, with `threads` (from `--threads`) in place of its parallel.threads.
-pub fn setup_with_threads(scene: &Path, threads: Option<usize>) -> Result<Setup> {
-    let loaded = with_threads(load_scene(scene)?, threads)?;
-    Ok(Setup::new(&loaded)?)
+    Ok(Setup::new(&load_scene(scene)?)?)
 }
 
 /// `--threads N` applied to a loaded scene (checked as the scene field would be).

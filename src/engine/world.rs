@@ -400,11 +400,7 @@ impl<M: ContactLaw> World<M> {
         self.dead_waiting = 0;
         if self.team.is_some() {
             // contacts_prefix is up to date (counted beside the wall query above)
-            self.split = balanced_split(
-                &self.nlist.row,
-                &self.contacts_prefix,
-                self.walls.candidate_rows(),
-            );
+            self.split = self.split_from_counts();
         }
     }
 
@@ -577,6 +573,12 @@ impl<M: ContactLaw> World<M> {
             &self.nlist.nbr,
             &mut self.contacts_prefix,
         );
+        self.split_from_counts()
+    }
+
+    /// The split of the cost model from the current list, touching-pair counts and wall
+    /// candidates.
+    fn split_from_counts(&self) -> usize {
         balanced_split(
             &self.nlist.row,
             &self.contacts_prefix,
