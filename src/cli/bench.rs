@@ -43,6 +43,9 @@ pub struct BenchArgs {
     /// Peers to time against: liggghts, yade (comma separated; empty for native only)
     #[arg(long, value_delimiter = ',', default_value = "liggghts")]
     pub peers: Vec<String>,
+    /// LIGGGHTS MPI rank counts to time (e.g. "1,2"; 1 is the serial run without mpirun)
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub mpi: Vec<usize>,
     /// Native thread counts to time (1, 2 or both: "1,2")
     #[arg(long, value_delimiter = ',', default_value = "1")]
     pub threads: Vec<usize>,
@@ -101,6 +104,14 @@ fn kernels_of(names: &[String]) -> Result<Vec<PairKernel>> {
     Ok(out)
 }
 
+/// "liggghts" for a serial run, "liggghts (2 MPI ranks)" for an MPI job.
+fn peer_label(e: Engine, ranks: usize) -> String {
+    match ranks {
+        1 => e.name().into(),
+        r => format!("{} ({r} MPI ranks)", e.name()),
+    }
+}
+
 fn native_label(threads: usize, kernel: PairKernel) -> String {
     match threads {
         1 => format!("native (1 thread, {})", kernel.name()),
@@ -121,7 +132,7 @@ struct Row {
     engine: String,
     /// Particle-steps per second of CPU time (native: of the calling thread; 2 threads: none).
     t: Option<Throughput>,
-    /// Particle-steps per second of wall time (native only).
+    /// Particle-steps per second of wall time (native; LIGGGHTS with its MPI rank counts).
     wall: Option<Throughput>,
     /// Native rows whose ratio is timed in alternation: (numerator, denominator) — for the
     /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar).
@@ -129,6 +140,8 @@ struct Row {
     peak_rss_per_particle: Option<f64>,
     /// Native rows: threads and pair kernel (the compiled-out row: none).
     native: Option<(usize, PairKernel)>,
+    /// Peer rows: engine and MPI ranks.
+    peer: Option<(Engine, usize)>,
 }
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
@@ -321,29 +334,47 @@ fn packing_of(s: &[Sphere]) -> Vec<PackedParticle> {
         .collect()
 }
 
-/// Particle-steps and CPU time (s) of one peer process.
+/// Particle-steps, CPU time (s, all ranks) and wall time (s) of one peer process.
 struct PeerTiming {
     particle_steps: f64,
     cpu: f64,
+    wall: f64,
 }
 
-/// Particle-steps per CPU second of a peer from `state`: the CPU time of a run of `steps`
-/// steps minus that of a run of 20 steps (start-up, reading the packing and the mesh).
+/// Particle-steps per CPU second (all ranks) and per wall second of a peer from `state`: the
+/// times of a run of `steps` steps minus those of a run of 20 steps (start-up, reading the
+/// packing and the mesh).
 fn peer(
     setup: &Setup,
     engine: Engine,
+    ranks: usize,
     state: &[Sphere],
     steps: u64,
     gate_closed: bool,
-) -> Result<f64> {
-    let full = peer_run(setup, engine, state, steps, gate_closed)?;
-    let start = peer_run(setup, engine, state, 20, gate_closed)?;
-    Ok((full.particle_steps - start.particle_steps) / (full.cpu - start.cpu).max(1e-9))
+) -> Result<(f64, f64)> {
+    let full = peer_run(setup, engine, ranks, state, steps, gate_closed)?;
+    let start = peer_run(setup, engine, ranks, state, 20, gate_closed)?;
+    let ps = full.particle_steps - start.particle_steps;
+    let (cpu, wall) = (full.cpu - start.cpu, full.wall - start.wall);
+    if !(ps > 0.0 && cpu > 0.0 && wall > 0.0) {
+        return Err(Error::Other(format!(
+            "bench: {engine} ({ranks} rank(s), {n} particles): the run of {steps} steps took \
+             {:.3} s CPU / {:.3} s wall, the 20-step start-up run {:.3} s / {:.3} s; no time \
+             is left to measure: expected more --steps",
+            full.cpu,
+            full.wall,
+            start.cpu,
+            start.wall,
+            n = state.len()
+        )));
+    }
+    Ok((ps / cpu, ps / wall))
 }
 
 fn peer_run(
     setup: &Setup,
     engine: Engine,
+    ranks: usize,
     state: &[Sphere],
     steps: u64,
     gate_closed: bool,
@@ -354,6 +385,7 @@ fn peer_run(
     ps.discharge_time = steps as f64 * setup.dt;
     ps.output_interval = (ps.discharge_time / 10.0).max(setup.dt);
     ps.keep_gate_closed = gate_closed;
+    ps.mpi_ranks = ranks;
     let dir = work.path().join("deck");
     let deck = match engine {
         Engine::Liggghts => write_liggghts_deck(&ps, &dir),
@@ -362,11 +394,13 @@ fn peer_run(
     .map_err(|e| Error::Peer(e.to_string()))?;
     let timeout = Duration::from_secs_f64(60.0 + 5.0 * state.len() as f64 * steps as f64 / 1e6);
     let cpu0 = children_cpu_time();
+    let wall0 = Instant::now();
     let out = match engine {
         Engine::Liggghts => run_liggghts(&deck, timeout),
         Engine::Yade => run_yade(&deck, timeout),
     }
     .map_err(|e| Error::Peer(e.to_string()))?;
+    let wall = wall0.elapsed().as_secs_f64();
     let cpu = children_cpu_time() - cpu0;
     let dur = out.discharge.last().map(|d| d.0).unwrap_or(0.0);
     let present: f64 =
@@ -374,6 +408,7 @@ fn peer_run(
     Ok(PeerTiming {
         particle_steps: present / setup.dt,
         cpu,
+        wall,
     })
 }
 
@@ -390,6 +425,21 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         .map(|s| super::peers_cmd::engine_of(s.trim()))
         .collect::<Result<_>>()?;
     let kernels = kernels_of(&a.kernels)?;
+    let mut ranks = a.mpi.clone();
+    if ranks.is_empty() || ranks.contains(&0) {
+        return Err(Error::Other(format!(
+            "--mpi {:?}: expected MPI rank counts >= 1 (e.g. 1,2)",
+            a.mpi
+        )));
+    }
+    ranks.sort_unstable();
+    ranks.dedup();
+    if ranks.iter().any(|&r| r > 1) && peers.iter().any(|&e| e != Engine::Liggghts) {
+        return Err(Error::Other(
+            "--mpi: only LIGGGHTS runs as an MPI job; time YADE in a separate bench with --mpi 1"
+                .into(),
+        ));
+    }
     let mut rows: Vec<Row> = Vec::new();
     let mut sizes = a.sizes.clone();
     sizes.sort_unstable();
@@ -431,6 +481,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     ratio_pair: nt.against_scalar,
                     peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
                     native: Some((threads, kernel)),
+                    peer: None,
                 });
                 if let Some((full, bare)) = nt.compiled_out {
                     rows.push(Row {
@@ -446,6 +497,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         ratio_pair: Some((full, bare)),
                         peak_rss_per_particle: None,
                         native: None,
+                        peer: None,
                     });
                 }
                 packed = Some(nt.packed);
@@ -453,20 +505,29 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
         }
         let packed = packed.unwrap_or_default();
         for &e in &peers {
-            eprintln!("[bench] N = {n}: {e}");
-            let settle = peer(&setup, e, &packed, a.steps, true)?;
-            let discharge = peer(&setup, e, &packed, a.steps, false)?;
-            rows.push(Row {
-                n,
-                radius: setup.r_max,
-                dt: setup.dt,
-                engine: e.name().into(),
-                t: Some(Throughput { settle, discharge }),
-                wall: None,
-                ratio_pair: None,
-                peak_rss_per_particle: None,
-                native: None,
-            });
+            for &r in &ranks {
+                eprintln!("[bench] N = {n}: {e}, {r} rank(s)");
+                let settle = peer(&setup, e, r, &packed, a.steps, true)?;
+                let discharge = peer(&setup, e, r, &packed, a.steps, false)?;
+                rows.push(Row {
+                    n,
+                    radius: setup.r_max,
+                    dt: setup.dt,
+                    engine: peer_label(e, r),
+                    t: Some(Throughput {
+                        settle: settle.0,
+                        discharge: discharge.0,
+                    }),
+                    wall: Some(Throughput {
+                        settle: settle.1,
+                        discharge: discharge.1,
+                    }),
+                    ratio_pair: None,
+                    peak_rss_per_particle: None,
+                    native: None,
+                    peer: Some((e, r)),
+                });
+            }
         }
     }
     let md = table(&a, &rows);
@@ -486,14 +547,19 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             .join(",")
     };
     let cmd = format!(
-        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --kernels {} --peers {}",
+        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --kernels {} --peers {}{}",
         a.scene.display(),
         list(&a.sizes),
         a.steps,
         a.settle,
         list(&a.threads),
         a.kernels.join(","),
-        a.peers.join(",")
+        a.peers.join(","),
+        if a.mpi == [1] {
+            String::new()
+        } else {
+            format!(" --mpi {}", list(&a.mpi))
+        }
     );
     let _ = writeln!(
         s,
@@ -503,11 +569,12 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
          kernel's (the two give identical bits); for the row with the optional effect stages \
          compiled out, the full step's fraction of that speed. These two ratios are timed on \
          two worlds from the same packing in alternating chunks of 100 steps. For the native engine also per second of wall time: 2 threads are \
-         judged on wall time, against 1 thread of the same kernel in the same invocation. Peak \
-         resident memory over the timed runs of that size.\n",
+         judged on wall time, against 1 thread of the same kernel in the same invocation; \
+         LIGGGHTS as an MPI job likewise against its serial run (its CPU time is that of all \
+         ranks). Peak resident memory over the timed runs of that size.\n",
         a.steps
     );
-    let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread (wall) | peak RSS per particle |");
+    let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread or rank (wall) | peak RSS per particle |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let e3 = |x: Option<f64>| x.map_or_else(|| "-".to_string(), |v| format!("{v:.3e}"));
     let ratio = |num: Option<f64>, den: Option<f64>| match (num, den) {
@@ -516,6 +583,7 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
     };
     let one_thread =
         |n: usize, k: PairKernel| rows.iter().find(|x| x.n == n && x.native == Some((1, k)));
+    let one_rank = |n: usize, e: Engine| rows.iter().find(|x| x.n == n && x.peer == Some((e, 1)));
     for r in rows {
         // the fastest kernel's 1-thread row is the reference of the peers' ratios
         let best = rows
@@ -539,14 +607,16 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             Some(_) => ("-".into(), "-".into()),
             None => pair(best.and_then(|o| o.t), r.t),
         };
-        let speedup = match (r.native, r.wall) {
-            (Some((t, k)), Some(w)) if t > 1 => match one_thread(r.n, k).and_then(|o| o.wall) {
-                Some(o) => {
-                    let (a, b) = pair(Some(w), Some(o));
-                    format!("{a} / {b}")
-                }
-                None => "-".into(),
-            },
+        let serial = match (r.native, r.peer) {
+            (Some((t, k)), _) if t > 1 => one_thread(r.n, k),
+            (_, Some((e, ranks))) if ranks > 1 => one_rank(r.n, e),
+            _ => None,
+        };
+        let speedup = match (serial.and_then(|o| o.wall), r.wall) {
+            (Some(o), Some(w)) => {
+                let (a, b) = pair(Some(w), Some(o));
+                format!("{a} / {b}")
+            }
             _ => "-".into(),
         };
         let mem = r

@@ -1,0 +1,105 @@
+//! `freshdem bench`: the table it writes (a benchmark prints figures; nothing here checks a
+//! speed), with LIGGGHTS serial and as an MPI job of 2 ranks on the identical packing, and its
+//! argument errors.
+
+mod common;
+
+use common::peers::peer_available;
+use freshdem::peers::Engine;
+use std::process::Command;
+
+fn bench(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_freshdem"))
+        .args(["bench", "reference_inputs/vfunnel_small.toml"])
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// The cells of the table row whose engine column is `engine`.
+fn row<'a>(table: &'a str, engine: &str) -> Vec<&'a str> {
+    table
+        .lines()
+        .map(|l| l.split('|').map(str::trim).collect::<Vec<_>>())
+        .find(|c| c.len() > 4 && c[4] == engine)
+        .unwrap_or_else(|| panic!("no row `{engine}` in\n{table}"))
+}
+
+fn positive(cell: &str) -> f64 {
+    let v: f64 = cell
+        .parse()
+        .unwrap_or_else(|_| panic!("`{cell}` is not a number"));
+    assert!(
+        v.is_finite() && v > 0.0,
+        "`{cell}` is not a positive figure"
+    );
+    v
+}
+
+#[test]
+fn table_has_native_liggghts_and_its_mpi_job() {
+    if !peer_available(Engine::Liggghts) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench.md");
+    let r = bench(&[
+        "--sizes",
+        "300",
+        "--steps",
+        "5000",
+        "--settle",
+        "0.02",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "liggghts",
+        "--mpi",
+        "1,2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let table = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        table.contains("--peers liggghts --mpi 1,2`"),
+        "the table names the command that reproduces it:\n{table}"
+    );
+    // columns: 1 N, 4 engine, 5/6 CPU, 7/8 ratio, 9/10 wall, 11 speed-up over 1 rank
+    let native = row(&table, "native (1 thread, scalar)");
+    let serial = row(&table, "liggghts");
+    let mpi = row(&table, "liggghts (2 MPI ranks)");
+    for r in [&native, &serial, &mpi] {
+        assert_eq!(r[1], "300");
+        for c in [5, 6, 9, 10] {
+            positive(r[c]);
+        }
+    }
+    for r in [&serial, &mpi] {
+        for c in [7, 8] {
+            // the ratio printed is the native CPU figure over the peer's
+            let want = positive(native[c - 2]) / positive(r[c - 2]);
+            let got = positive(r[c]);
+            assert!((got - want).abs() <= 0.006 * want + 0.005, "{r:?}");
+        }
+    }
+    let (settle, discharge) = mpi[11].split_once(" / ").expect("a / b");
+    assert!(
+        (positive(settle) - positive(mpi[9]) / positive(serial[9])).abs() < 0.01,
+        "settle speed-up over 1 rank: {mpi:?} against {serial:?}"
+    );
+    positive(discharge);
+    assert_eq!(serial[11], "-", "the serial run has no speed-up of its own");
+}
+
+#[test]
+fn bad_rank_counts_are_refused() {
+    let r = bench(&["--peers", "liggghts", "--mpi", "0"]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("--mpi") && e.contains(">= 1"), "{e}");
+    let r = bench(&["--peers", "yade", "--mpi", "1,2"]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("--mpi") && e.contains("only LIGGGHTS"), "{e}");
+}
