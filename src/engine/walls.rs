@@ -2,6 +2,7 @@
 //! rebuilt with the neighbour list, and particle–wall contact history keyed by (particle, face
 //! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
 
+use crate::geometry::closest::closest_point_on_triangle;
 use crate::geometry::contact::{sphere_mesh_contacts, WallHit};
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::tri_grid::{TriRef, TriangleGrid};
@@ -141,9 +142,21 @@ impl<H: Copy + Default> WallSet<H> {
         self.cand.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
+            let meshes = &self.meshes;
             for (p, r) in pos.iter().zip(radius) {
-                grid.query(*p, r + skin, &mut self.query);
-                self.cand.extend_from_slice(&self.query);
+                let reach = r + skin;
+                grid.query(*p, reach, &mut self.query);
+                // keep the triangles within reach: the grid gives every triangle of the cells
+                // the sphere's box touches, most of them out of reach. Until the next rebuild
+                // the centre moves less than skin/2, and its distance to a triangle changes no
+                // more than that, so a triangle left out cannot be touched: the contacts (and
+                // their order, fixed by the narrow phase's sort) are the same.
+                self.cand.extend(self.query.iter().copied().filter(|t| {
+                    let m = &meshes[t.mesh as usize];
+                    let [a, b, c] = m.triangle(t.tri as usize);
+                    let q = closest_point_on_triangle(*p, a, b, c).0;
+                    p.distance_squared(q) < reach * reach
+                }));
                 self.cand_row.push(self.cand.len() as u32);
             }
         } else {
@@ -323,5 +336,111 @@ impl<H: Copy + Default> WallPass<'_, H> {
             }
         }
         self.cursor = prev_end;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::tri_grid::TriRef;
+    use crate::geometry::vfunnel::VFunnel;
+    use rand::{Rng, SeedableRng};
+
+    /// The candidate triangles kept at a rebuild (those within radius + skin) give the same
+    /// contacts, in the same order, as every triangle of the walls, for spheres moved by up to
+    /// skin/2 since the rebuild (the neighbour list's rebuild rule).
+    #[test]
+    fn kept_candidates_find_every_contact_until_the_next_rebuild() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let all: Vec<TriRef> = meshes
+            .iter()
+            .enumerate()
+            .flat_map(|(m, mesh)| {
+                (0..mesh.triangles.len() as u32).map(move |tri| TriRef {
+                    mesh: m as u32,
+                    tri,
+                })
+            })
+            .collect();
+        let (r, skin) = (0.0025, 0.000625);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // centres near the walls: inside the funnel's box, within 1.5 r of the funnel
+        let mut pos = Vec::new();
+        while pos.len() < 3000 {
+            let p = DVec3::new(
+                rng.gen_range(-0.14..0.14),
+                rng.gen_range(-0.001..0.031),
+                rng.gen_range(-0.003..0.28),
+            );
+            if f.contains(p, -1.5 * r) && !f.contains(p, 1.5 * r) {
+                pos.push(p);
+            }
+        }
+        let radius = vec![r; pos.len()];
+        let mut walls = WallSet::<()>::new(
+            meshes.clone(),
+            vec![false, true],
+            Vec::new(),
+            2.0 * r + skin,
+        )
+        .unwrap();
+        let order: Vec<u32> = (0..pos.len() as u32).collect();
+        walls.rebuild(&pos, &radius, skin, &order, pos.len());
+        // the filter drops some of the triangles the grid's cells hold (here, with every
+        // centre near a wall, about a third)
+        let mut grid = TriangleGrid::new(&meshes, 2.0 * r + skin, 0.0).unwrap();
+        let mut q = Vec::new();
+        let unfiltered: usize = pos
+            .iter()
+            .map(|p| {
+                grid.query(*p, r + skin, &mut q);
+                q.len()
+            })
+            .sum();
+        assert!(
+            (walls.candidate_rows()[pos.len()] as usize) < unfiltered,
+            "kept {} of {unfiltered}",
+            walls.candidate_rows()[pos.len()]
+        );
+        // half of the spheres move by almost skin/2 straight towards the nearest wall point
+        // (the worst case), the others by a random step
+        let nearest = |p: DVec3| {
+            all.iter()
+                .map(|t| {
+                    let [a, b, c] = meshes[t.mesh as usize].triangle(t.tri as usize);
+                    closest_point_on_triangle(p, a, b, c).0
+                })
+                .min_by(|x, y| p.distance(*x).total_cmp(&p.distance(*y)))
+                .unwrap()
+        };
+        let moved: Vec<DVec3> = pos
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let d = if i % 2 == 0 {
+                    nearest(*p) - *p
+                } else {
+                    DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5
+                };
+                *p + d.normalize() * (0.499 * skin * rng.gen::<f64>().max(((i + 1) % 2) as f64))
+            })
+            .collect();
+        walls.begin_pass();
+        let (geom, mut pass) = walls.pass();
+        let mut hits = Vec::new();
+        let mut contacts = 0;
+        for (i, p) in moved.iter().enumerate() {
+            let mut got = Vec::new();
+            pass.for_each_contact(&geom, i, *p, r, |t, _| got.push((t.key, t.overlap)));
+            sphere_mesh_contacts(*p, r, &meshes, &all, &mut hits);
+            let want: Vec<(u32, f64)> = hits
+                .iter()
+                .map(|h| (geom.group_offset[h.mesh as usize] + h.group, h.overlap))
+                .collect();
+            assert_eq!(got, want, "sphere {i} at {p}");
+            contacts += got.len();
+        }
+        assert!(contacts > 1000, "only {contacts} contacts tested");
     }
 }
