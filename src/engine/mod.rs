@@ -3,6 +3,8 @@
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx512_pairs; // performance issue: the vector pair kernel
+#[cfg(target_arch = "x86_64")]
+pub mod avx512_scan; // performance issue: the vector distance test of the list rebuild
 pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
 pub mod force_pass;

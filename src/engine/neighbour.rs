@@ -116,6 +116,8 @@ impl CellGrid {
 /// Pairs that must not be in the neighbour list. Indices are those *before* the rebuild's
 /// re-ordering (the callers' own per-particle data is indexed that way until it is remapped).
 pub trait PairFilter {
+    /// True for a filter that never excludes (the vector scan can then skip the check).
+    const NONE: bool = false;
     fn excluded(&self, old_i: u32, old_j: u32) -> bool;
 }
 
@@ -123,6 +125,7 @@ pub trait PairFilter {
 pub struct NoFilter;
 
 impl PairFilter for NoFilter {
+    const NONE: bool = true;
     #[inline(always)]
     fn excluded(&self, _: u32, _: u32) -> bool {
         false
@@ -159,6 +162,9 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub rebuilds: u64,
     /// Rows, neighbours and history of the second thread's half in a two-thread rebuild.
     scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
+    /// Run the distance test with AVX-512 ([`super::avx512_scan`]) where no pair is filtered
+    /// out; the caller checked that the CPU has it. The list is the same either way.
+    pub vector_scan: bool,
 }
 
 impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
@@ -177,6 +183,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             reorder: ReorderScratch::default(),
             rebuilds: 0,
             scratch_b: (Vec::new(), Vec::new(), Vec::new()),
+            vector_scan: false,
         }
     }
 
@@ -248,6 +255,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             old_hist: &self.old_hist,
             skin: self.skin,
             filter,
+            vector: self.vector_scan && F::NONE,
         };
         match team {
             None => scan.rows(0..n, &mut self.row, &mut self.nbr, &mut self.hist),
@@ -294,6 +302,8 @@ struct RowScan<'a, H, F> {
     old_hist: &'a [H],
     skin: f64,
     filter: &'a F,
+    /// AVX-512 distance test (no filter, CPU checked).
+    vector: bool,
 }
 
 impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
@@ -333,9 +343,21 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
                     if s >= e {
                         continue;
                     }
+                    let ri_skin = ri + self.skin;
+                    if self.vector
+                        && push_within_avx512(
+                            pi,
+                            ri_skin,
+                            &self.pos[s..e],
+                            &self.radius[s..e],
+                            s,
+                            nbr,
+                        )
+                    {
+                        continue;
+                    }
                     // slices: no bounds checks in the distance loop; the filter is a
                     // zero-sized no-op unless bonds or clumps exclude pairs
-                    let ri_skin = ri + self.skin;
                     for (k, (pj, rj)) in self.pos[s..e].iter().zip(&self.radius[s..e]).enumerate() {
                         let cut = ri_skin + rj;
                         if (pi - *pj).length_squared() < cut * cut {
@@ -356,6 +378,30 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
             }
             row.push(nbr.len() as u32);
         }
+    }
+}
+
+/// [`super::avx512_scan::push_within`] where it exists (the caller checked the CPU); false
+/// (nothing done) elsewhere.
+#[inline]
+fn push_within_avx512(
+    pi: DVec3,
+    ri_skin: f64,
+    pos: &[DVec3],
+    radius: &[f64],
+    first: usize,
+    nbr: &mut Vec<u32>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: `vector_scan` is only set where the CPU has AVX-512 F and VL
+        unsafe { super::avx512_scan::push_within(pi, ri_skin, pos, radius, first as u32, nbr) };
+        true
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (pi, ri_skin, pos, radius, first, nbr);
+        false
     }
 }
 
@@ -506,6 +552,56 @@ mod tests {
         assert_eq!(l1.nbr, l2.nbr);
         assert_eq!(l1.hist, l2.hist);
         assert!(l1.hist.iter().any(|&h| h != 0), "histories carried over");
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_vector_distance_test_builds_the_same_list() {
+        if !crate::engine::avx512_pairs::cpu_supports() {
+            eprintln!("NOT MEASURED: this CPU has no AVX-512 F and VL");
+            return;
+        }
+        let skin = 0.005;
+        let (mut p1, mut p2) = (cloud(1500, 9), cloud(1500, 9));
+        let (mut l1, mut l2) = (
+            NeighbourList::<u64>::new(skin),
+            NeighbourList::<u64>::new(skin),
+        );
+        l2.vector_scan = true;
+        let keep = vec![true; 1500];
+        for round in 0..3 {
+            l1.rebuild(&mut p1, &keep, None);
+            l2.rebuild(&mut p2, &keep, None);
+            assert_eq!(l1.row, l2.row, "round {round}");
+            assert_eq!(l1.nbr, l2.nbr, "round {round}");
+            assert_eq!(l1.hist, l2.hist, "round {round}");
+            assert_eq!(listed(&p2, &l2), brute(&p2, skin));
+            for (k, (a, b)) in l1.hist.iter_mut().zip(l2.hist.iter_mut()).enumerate() {
+                *a = k as u64 + 1;
+                *b = k as u64 + 1;
+            }
+            for p in [&mut p1, &mut p2] {
+                for x in p.pos.iter_mut() {
+                    x.z += 0.003 * x.x;
+                }
+            }
+        }
+        // on two threads, and with a filter (which turns the vector test off: it has no
+        // exclusion check), the lists are the scalar ones too
+        let two = Team::new().unwrap();
+        l2.rebuild(&mut p2, &keep, Some((&two, 600)));
+        l1.rebuild(&mut p1, &keep, None);
+        assert_eq!(l1.nbr, l2.nbr);
+        struct Every7th;
+        impl PairFilter for Every7th {
+            fn excluded(&self, i: u32, j: u32) -> bool {
+                (i + j).is_multiple_of(7)
+            }
+        }
+        l2.rebuild_filtered(&mut p2, &keep, &Every7th, None);
+        l1.rebuild_filtered(&mut p1, &keep, &Every7th, None);
+        assert_eq!(l1.nbr, l2.nbr);
+        assert!(listed(&p2, &l2).len() < brute(&p2, skin).len());
     }
 
     #[test]

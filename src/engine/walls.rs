@@ -191,22 +191,8 @@ impl<H: Copy + Default> WallSet<H> {
 
     /// The whole pass on one thread (after [`Self::begin_pass`]).
     pub fn pass(&mut self) -> (WallGeom<'_>, WallPass<'_, H>) {
-        let geom = WallGeom {
-            meshes: &self.meshes,
-            mesh_active: &self.mesh_active,
-            group_offset: &self.group_offset,
-            has_grid: self.grid.is_some(),
-            planes: &self.planes,
-            cand_row: &self.cand_row,
-            cand: &self.cand,
-        };
-        let pass = WallPass {
-            prev: &self.prev,
-            cursor: 0,
-            out: &mut self.contacts,
-            hits: &mut self.hits,
-        };
-        (geom, pass)
+        let (geom, a, _) = self.split_pass(usize::MAX);
+        (geom, a)
     }
 
     /// The pass split between two threads: particles `< at` and `>= at` (after

@@ -173,6 +173,7 @@ impl<M: ContactLaw> World<M> {
             contacts_prefix: Vec::new(),
             kernel: PairKernel::best_for::<M>(),
         };
+        w.nlist.vector_scan = w.kernel == PairKernel::Avx512;
         w.rebuild();
         w.compute_forces();
         w
@@ -532,6 +533,8 @@ impl<M: ContactLaw> World<M> {
             return Err(format!("pair kernel {}: {why}", k.name()));
         }
         self.kernel = k;
+        // the list rebuild's distance test goes with the kernel (the same list either way)
+        self.nlist.vector_scan = k == PairKernel::Avx512;
         Ok(k)
     }
 
