@@ -147,7 +147,7 @@ impl<H: Copy + Default> WallSet<H> {
                 let reach = r + skin;
                 grid.query(*p, reach, &mut self.query);
                 // keep the triangles within reach: the grid gives every triangle of the cells
-                // the sphere's box touches, most of them out of reach. Until the next rebuild
+                // the sphere's box touches, some of them out of reach. Until the next rebuild
                 // the centre moves less than skin/2, and its distance to a triangle changes no
                 // more than that, so a triangle left out cannot be touched: the contacts (and
                 // their order, fixed by the narrow phase's sort) are the same.
