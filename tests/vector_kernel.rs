@@ -162,6 +162,24 @@ fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
     assert_same_bits(&mut s, &mut v, 100, 200);
 }
 
+/// Unequal spheres: the kernel gathers radii and masses per lane (with equal spheres it
+/// broadcasts them, as in every other test here).
+#[test]
+fn the_vector_kernel_gives_the_scalar_bits_with_unequal_spheres() {
+    let setup = gate_small_setup();
+    if !vector_kernel_here(&setup, FRICTIONAL) {
+        return;
+    }
+    let mut spheres = gate_small_packed(&setup);
+    for s in spheres.iter_mut().step_by(3) {
+        s.radius *= 0.9;
+    }
+    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
+    let touching = assert_same_bits(&mut s, &mut v, 100, 400);
+    assert!(touching > 500 * 200, "too few contacts: {touching}");
+}
+
 fn freshdem(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_freshdem"))
         .args(args)

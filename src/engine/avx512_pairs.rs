@@ -133,7 +133,10 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
             let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
             let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
             let xj = gather3(mask, times3(jv), inp.pos);
-            let rj = gather(mask, jv, inp.radius.as_ptr());
+            let rj = match inp.uniform {
+                Some((r, _)) => _mm512_set1_pd(r),
+                None => gather(mask, jv, inp.radius.as_ptr()),
+            };
             let d = sub3(&xi, &xj);
             let rs = add(ri, rj);
             let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
@@ -351,10 +354,18 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
 
     let xi = gather3(mask, i3, inp.pos);
     let xj = gather3(mask, j3, inp.pos);
-    let ri = gather(mask, i1, inp.radius.as_ptr());
-    let rj = gather(mask, j1, inp.radius.as_ptr());
-    let mi = gather(mask, i1, inp.mass.as_ptr());
-    let mj = gather(mask, j1, inp.mass.as_ptr());
+    let (ri, rj, mi, mj) = match inp.uniform {
+        Some((r, m)) => {
+            let (r, m) = (_mm512_set1_pd(r), _mm512_set1_pd(m));
+            (r, r, m, m)
+        }
+        None => (
+            gather(mask, i1, inp.radius.as_ptr()),
+            gather(mask, j1, inp.radius.as_ptr()),
+            gather(mask, i1, inp.mass.as_ptr()),
+            gather(mask, j1, inp.mass.as_ptr()),
+        ),
+    };
 
     // kinematics (force_pass::run_pass)
     let d = sub3(&xi, &xj);
@@ -363,8 +374,14 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let delta = sub(rs, dist);
     let inv_dist = div(_mm512_set1_pd(1.0), dist);
     let n = scale3(&d, inv_dist);
-    let r_eff = div(mul(ri, rj), rs);
-    let m_eff = div(mul(mi, mj), add(mi, mj));
+    // equal spheres: the scalar code's quotients of equal inputs, taken once
+    let (r_eff, m_eff) = match inp.uniform {
+        Some((r, m)) => (
+            _mm512_set1_pd(r * r / (r + r)),
+            _mm512_set1_pd(m * m / (m + m)),
+        ),
+        None => (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj))),
+    };
     let vi = gather3(mask, i3, inp.vel);
     let vj = gather3(mask, j3, inp.vel);
     let v_rel = sub3(&vi, &vj);

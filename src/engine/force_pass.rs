@@ -26,6 +26,21 @@ pub struct PassInput<'a> {
     /// Evaluate the pairs with the AVX-512 kernel ([`super::avx512_pairs`]); the caller checked
     /// that the CPU has it. Ignored for a law the kernel does not implement.
     pub vector: bool,
+    /// `Some((radius, mass))` when every sphere has this radius and mass: the vector kernel
+    /// then broadcasts them instead of gathering them per pair ([`uniform_spheres`]).
+    pub uniform: Option<(f64, f64)>,
+}
+
+/// `Some((radius, mass))` if all spheres have the same radius and the same mass (bit for bit),
+/// as in a monodisperse scene; `None` otherwise or when there are none. Checked at every pass
+/// (clumps change member masses): a branch-free scan, about a microsecond at 4,000 spheres.
+pub fn uniform_spheres(radius: &[f64], mass: &[f64]) -> Option<(f64, f64)> {
+    let (&r0, &m0) = (radius.first()?, mass.first()?);
+    let (rb, mb) = (r0.to_bits(), m0.to_bits());
+    let differ = radius.iter().zip(mass).fold(0u64, |acc, (r, m)| {
+        acc | (r.to_bits() ^ rb) | (m.to_bits() ^ mb)
+    });
+    (differ == 0 && radius.len() == mass.len()).then_some((r0, m0))
 }
 
 /// Where a pass over particles `lo..lo + force.len()` writes: its own particles' force and
@@ -277,6 +292,18 @@ pub fn touching_prefix(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn uniform_spheres_needs_every_radius_and_mass_equal() {
+        assert_eq!(uniform_spheres(&[1.0; 5], &[2.0; 5]), Some((1.0, 2.0)));
+        assert_eq!(uniform_spheres(&[], &[]), None);
+        let mut r = [1.0; 9];
+        r[8] = 1.0 + f64::EPSILON;
+        assert_eq!(uniform_spheres(&r, &[2.0; 9]), None);
+        let mut m = [2.0; 9];
+        m[3] = 2.5;
+        assert_eq!(uniform_spheres(&[1.0; 9], &m), None);
+    }
 
     #[test]
     fn touching_prefix_counts_overlaps() {

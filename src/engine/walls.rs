@@ -61,12 +61,16 @@ pub struct WallSet<H: Copy + Default> {
 }
 
 impl<H: Copy + Default> WallSet<H> {
-    /// `cell` is the grid cell size for the triangles (m), about a particle diameter or more.
+    /// `cell` is the grid cell size for the triangles (m), about a particle diameter or more;
+    /// `reach` (m, >= 0) the largest radius + skin of the particles. Each cell then lists every
+    /// triangle within `reach` of it, so that a candidate query at a rebuild reads the one cell
+    /// holding the centre (a sphere whose radius + skin exceeds `reach` queries its whole box).
     pub fn new(
         meshes: Vec<TriMesh>,
         mesh_is_gate: Vec<bool>,
         planes: Vec<Plane>,
         cell: f64,
+        reach: f64,
     ) -> Result<Self, crate::geometry::error::GeometryError> {
         let mut group_offset = Vec::with_capacity(meshes.len());
         let mut off = 0u32;
@@ -77,7 +81,7 @@ impl<H: Copy + Default> WallSet<H> {
         let grid = if meshes.is_empty() {
             None
         } else {
-            Some(TriangleGrid::new(&meshes, cell, 0.0)?)
+            Some(TriangleGrid::new(&meshes, cell, reach)?)
         };
         let n = meshes.len();
         Ok(WallSet {
@@ -143,9 +147,13 @@ impl<H: Copy + Default> WallSet<H> {
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
             let meshes = &self.meshes;
+            let margin = grid.margin();
             for (p, r) in pos.iter().zip(radius) {
                 let reach = r + skin;
-                grid.query(*p, reach, &mut self.query);
+                // the cells list every triangle within `margin` of them (TriangleGrid's
+                // guarantee with a query radius of 0): the centre's cell holds all within reach
+                let box_radius = if reach <= margin { 0.0 } else { reach };
+                grid.query(*p, box_radius, &mut self.query);
                 // keep the triangles within reach: the grid gives every triangle of the cells
                 // the sphere's box touches, some of them out of reach. Until the next rebuild
                 // the centre moves less than skin/2, and its distance to a triangle changes no
@@ -369,6 +377,7 @@ mod tests {
             vec![false, true],
             Vec::new(),
             2.0 * r + skin,
+            r + skin,
         )
         .unwrap();
         let order: Vec<u32> = (0..pos.len() as u32).collect();

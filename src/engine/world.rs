@@ -20,7 +20,7 @@
 use super::bonds::BondSet; // bonds issue
 use super::clumps::ClumpSet; // bonds issue
 use super::force_pass::{
-    balanced_split, run_pass, touching_prefix, PassInput, PassOutput, PassRows,
+    balanced_split, run_pass, touching_prefix, uniform_spheres, PassInput, PassOutput, PassRows,
 };
 use super::kernel::{KernelChoice, PairKernel};
 use super::neighbour::{BothFilters, NeighbourList};
@@ -436,6 +436,11 @@ impl<M: ContactLaw> World<M> {
             gravity: self.gravity,
             dt: self.dt,
             vector: self.kernel == PairKernel::Avx512,
+            uniform: if self.kernel == PairKernel::Avx512 {
+                uniform_spheres(&p.radius, &p.mass)
+            } else {
+                None
+            },
         };
         let nl = &mut self.nlist;
         self.walls.begin_pass();

@@ -117,6 +117,7 @@ pub fn build_world_with<M: ContactLaw>(
         setup.mesh_is_gate.clone(),
         setup.planes.clone(),
         (2.0 * setup.r_max + setup.skin).max(1e-6),
+        setup.r_max + setup.skin,
     )?;
     let mut world = World::new(
         particles,
