@@ -22,9 +22,10 @@
 //! the speed comes from doing eight contacts' arithmetic at once, not from cheaper arithmetic.
 //!
 //! How: each row of the half list is scanned eight entries at a time (gathered positions and
-//! radii; a pair that does not touch gets its history zeroed, as in the scalar path); the
-//! touching pairs are compressed into a queue on the stack; every eight queued pairs are
-//! gathered into vectors and evaluated, and their forces and torques added in queue order.
+//! radii, broadcast instead when all spheres are equal; a pair that does not touch gets its
+//! history zeroed, as in the scalar path); the touching pairs, with the separation the scan
+//! computed, are compressed into a queue on the stack; every eight queued pairs are gathered
+//! into vectors and evaluated, and their forces and torques added in queue order.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -49,13 +50,15 @@ const LANES: usize = 8;
 /// f64 stride of [`PairProps`] in the property table, for gathers.
 const PROPS_STRIDE: usize = core::mem::size_of::<PairProps>() / 8;
 
-/// Queued touching pairs: particle indices i, j and list entry k (from the first entry of the
-/// pass), in list order.
+/// Queued touching pairs: particle indices i, j, list entry k (from the first entry of the
+/// pass) and the separation x_i - x_j the scan computed (kept so that the evaluation does not
+/// gather both positions again), in list order.
 struct Queue {
     len: usize,
     i: [i32; QUEUE_CAP],
     j: [i32; QUEUE_CAP],
     k: [i32; QUEUE_CAP],
+    d: [[f64; QUEUE_CAP]; 3],
 }
 
 /// Per-pair constants in the form the scalar law computes them (same roundings).
@@ -107,6 +110,7 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         i: [0; QUEUE_CAP],
         j: [0; QUEUE_CAP],
         k: [0; QUEUE_CAP],
+        d: [[0.0; QUEUE_CAP]; 3],
     };
     let single = LawConsts::of(props.pair(0, 0));
     let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -160,6 +164,10 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
             );
             _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
             _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
+            for (a, da) in d.iter().enumerate() {
+                let dc = _mm512_maskz_compress_pd(touch, *da);
+                _mm512_storeu_pd(q.d[a].as_mut_ptr().add(n), dc);
+            }
             q.len += touch.count_ones() as usize;
             if q.len >= QUEUE {
                 evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
@@ -212,36 +220,65 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
     out: &mut PassOutput<'_>,
     hi: usize,
 ) {
-    let lo = out.lo;
-    let mut lanes = Lanes {
+    let new_lanes = || Lanes {
         f: [[0.0; LANES]; 3],
         ti: [[0.0; LANES]; 3],
         tj: [[0.0; LANES]; 3],
     };
+    let (mut a, mut b) = (new_lanes(), new_lanes());
+    let mask_of = |m: usize| -> __mmask8 {
+        if m >= LANES {
+            0xff
+        } else {
+            (1u8 << m) - 1
+        }
+    };
+    // two vectors per round: their square-root and division chains are independent, so the
+    // core overlaps them; the forces are still added in queue order
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
-        let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
-        contact_lanes::<KEEP_ATTRACTIVE>(q, c, mask, single, props, inp, hist, &mut lanes);
-        for l in 0..m {
-            let i = q.i[c + l] as usize;
-            let j = q.j[c + l] as usize;
-            let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
-            let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
-            let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
-            out.force[i - lo] += f;
-            out.torque[i - lo] += ti;
-            if SPILL && j >= hi {
-                let s = j - hi;
-                out.spill_force[s] -= f;
-                out.spill_torque[s] += tj;
-                out.spill_used = out.spill_used.max(s + 1);
-            } else {
-                out.force[j - lo] -= f;
-                out.torque[j - lo] += tj;
-            }
+        contact_lanes::<KEEP_ATTRACTIVE>(q, c, mask_of(m), single, props, inp, hist, &mut a);
+        let m2 = (q.len - c - m).min(LANES);
+        if m2 > 0 {
+            let c2 = c + LANES;
+            contact_lanes::<KEEP_ATTRACTIVE>(q, c2, mask_of(m2), single, props, inp, hist, &mut b);
         }
-        c += LANES;
+        add_lanes::<SPILL>(q, c, m, &a, out, hi);
+        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
+        c += 2 * LANES;
+    }
+}
+
+/// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
+/// particles, in queue order.
+#[inline]
+fn add_lanes<const SPILL: bool>(
+    q: &Queue,
+    c: usize,
+    m: usize,
+    lanes: &Lanes,
+    out: &mut PassOutput<'_>,
+    hi: usize,
+) {
+    let lo = out.lo;
+    for l in 0..m {
+        let i = q.i[c + l] as usize;
+        let j = q.j[c + l] as usize;
+        let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
+        let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
+        let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
+        out.force[i - lo] += f;
+        out.torque[i - lo] += ti;
+        if SPILL && j >= hi {
+            let s = j - hi;
+            out.spill_force[s] -= f;
+            out.spill_torque[s] += tj;
+            out.spill_used = out.spill_used.max(s + 1);
+        } else {
+            out.force[j - lo] -= f;
+            out.torque[j - lo] += tj;
+        }
     }
 }
 
@@ -352,8 +389,6 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let (i1, j1) = (load8(&q.i, c), load8(&q.j, c));
     let (i3, j3, h3) = (times3(i1), times3(j1), times3(load8(&q.k, c)));
 
-    let xi = gather3(mask, i3, inp.pos);
-    let xj = gather3(mask, j3, inp.pos);
     let (ri, rj, mi, mj) = match inp.uniform {
         Some((r, m)) => {
             let (r, m) = (_mm512_set1_pd(r), _mm512_set1_pd(m));
@@ -367,8 +402,12 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
         ),
     };
 
-    // kinematics (force_pass::run_pass)
-    let d = sub3(&xi, &xj);
+    // kinematics (force_pass::run_pass); d = x_i - x_j as the scan computed it
+    let d = [
+        _mm512_maskz_loadu_pd(mask, q.d[0].as_ptr().add(c)),
+        _mm512_maskz_loadu_pd(mask, q.d[1].as_ptr().add(c)),
+        _mm512_maskz_loadu_pd(mask, q.d[2].as_ptr().add(c)),
+    ];
     let rs = add(ri, rj);
     let dist = _mm512_sqrt_pd(dot(&d, &d));
     let delta = sub(rs, dist);
