@@ -1,4 +1,5 @@
-//! The AVX-512 pair kernel against the scalar one (performance issue). The kernel performs the
+//! The AVX-512 kernel (the pair contacts and, with one material, the wall contact law) against
+//! the scalar one (performance issue). The kernel performs the
 //! scalar code's IEEE operations in the scalar code's order, so the two must give identical
 //! bits: step by step (positions, velocities, forces, torques, contact histories) and over a
 //! whole discharge (identical output files). Identical bits are the strongest form of "agree to

@@ -63,17 +63,17 @@ struct Queue {
 
 /// Per-pair constants in the form the scalar law computes them (same roundings).
 #[derive(Clone, Copy)]
-struct LawConsts {
-    two_e: f64,
-    eight_g: f64,
-    four_thirds_e: f64,
-    minus_two_sqrt56_beta: f64,
-    st_over_sn_sqrt: f64,
-    mu: f64,
+pub(super) struct LawConsts {
+    pub two_e: f64,
+    pub eight_g: f64,
+    pub four_thirds_e: f64,
+    pub minus_two_sqrt56_beta: f64,
+    pub st_over_sn_sqrt: f64,
+    pub mu: f64,
 }
 
 impl LawConsts {
-    fn of(p: &PairProps) -> Self {
+    pub fn of(p: &PairProps) -> Self {
         LawConsts {
             two_e: 2.0 * p.e_star,
             eight_g: 8.0 * p.g_star,
@@ -199,7 +199,7 @@ const SPREAD3: [u32; 256] = {
 /// 3 a, lane by lane (offsets of x components in arrays of `DVec3` viewed as f64).
 #[inline]
 #[target_feature(enable = "avx512f,avx512vl")]
-fn times3(a: __m256i) -> __m256i {
+pub(super) fn times3(a: __m256i) -> __m256i {
     _mm256_add_epi32(_mm256_add_epi32(a, a), a)
 }
 
@@ -284,14 +284,14 @@ fn add_lanes<const SPILL: bool>(
 
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn gather(mask: __mmask8, idx: __m256i, base: *const f64) -> __m512d {
+pub(super) unsafe fn gather(mask: __mmask8, idx: __m256i, base: *const f64) -> __m512d {
     _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), mask, idx, base)
 }
 
 /// The three components of a `[DVec3]` (repr(C): x, y, z) at the f64 offsets `idx3`.
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn gather3(mask: __mmask8, idx3: __m256i, v: &[DVec3]) -> [__m512d; 3] {
+pub(super) unsafe fn gather3(mask: __mmask8, idx3: __m256i, v: &[DVec3]) -> [__m512d; 3] {
     let b = v.as_ptr() as *const f64;
     [
         gather(mask, idx3, b),
@@ -468,7 +468,73 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
             gather(mask, p8, field(core::mem::offset_of!(PairProps, mu))),
         ]
     };
-    let [two_e, eight_g, four_thirds_e, mtsb, st_over_sn_sqrt, mu] = k;
+    let kin = Kinematics {
+        n,
+        delta,
+        r_eff,
+        m_eff,
+        v_rel,
+        c_i,
+        c_j,
+        wi,
+        wj,
+    };
+    let xi0 = [
+        gather(mask, h3, hist),
+        gather(mask, h3, hist.add(1)),
+        gather(mask, h3, hist.add(2)),
+    ];
+    let (force, torque_i, torque_j, s) =
+        hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, _mm512_set1_pd(inp.dt));
+    _mm512_mask_i32scatter_pd::<8>(hist, mask, h3, s[0]);
+    _mm512_mask_i32scatter_pd::<8>(hist.add(1), mask, h3, s[1]);
+    _mm512_mask_i32scatter_pd::<8>(hist.add(2), mask, h3, s[2]);
+    for a in 0..3 {
+        _mm512_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
+        _mm512_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);
+        _mm512_storeu_pd(lanes.tj[a].as_mut_ptr(), torque_j[a]);
+    }
+}
+
+/// The contact kinematics of one vector of contacts, in the scalar
+/// [`crate::laws::ContactKinematics`]'s terms (a wall contact has `c_j` and `wj` zero).
+#[derive(Clone, Copy)]
+pub(super) struct Kinematics {
+    pub n: [__m512d; 3],
+    pub delta: __m512d,
+    pub r_eff: __m512d,
+    pub m_eff: __m512d,
+    pub v_rel: [__m512d; 3],
+    pub c_i: __m512d,
+    pub c_j: __m512d,
+    pub wi: [__m512d; 3],
+    pub wj: [__m512d; 3],
+}
+
+/// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
+/// operation, on eight contacts: the pair constants `k` (2 E*, 8 G*, 4/3 E*,
+/// -2 sqrt(5/6) beta, sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt`
+/// (s) in; the force on i (N), the torques on i and j (N m) and the new history out.
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+pub(super) fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
+    kin: &Kinematics,
+    k: &[__m512d; 6],
+    xi0: [__m512d; 3],
+    dt: __m512d,
+) -> ([__m512d; 3], [__m512d; 3], [__m512d; 3], [__m512d; 3]) {
+    let [two_e, eight_g, four_thirds_e, mtsb, st_over_sn_sqrt, mu] = *k;
+    let Kinematics {
+        n,
+        delta,
+        r_eff,
+        m_eff,
+        v_rel,
+        c_i,
+        c_j,
+        wi,
+        wj,
+    } = *kin;
 
     // ContactLaw::contact: normal part (HertzMindlin::normal)
     let vn = dot(&v_rel, &n);
@@ -493,12 +559,6 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let vtr = sub3(&vt, &cross(&w, &n));
 
     // TotalHistory::tangential
-    let xi0 = [
-        gather(mask, h3, hist),
-        gather(mask, h3, hist.add(1)),
-        gather(mask, h3, hist.add(2)),
-    ];
-    let dt = _mm512_set1_pd(inp.dt);
     let mut s = add3(&xi0, &scale3(&vtr, dt));
     s = sub3(&s, &scale3(&n, dot(&s, &n)));
     let mut ft = scale3(&s, neg(st));
@@ -526,18 +586,11 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
             s[a] = _mm512_mask_blend_pd(capped, s[a], s_cap[a]);
         }
     }
-    _mm512_mask_i32scatter_pd::<8>(hist, mask, h3, s[0]);
-    _mm512_mask_i32scatter_pd::<8>(hist.add(1), mask, h3, s[1]);
-    _mm512_mask_i32scatter_pd::<8>(hist.add(2), mask, h3, s[2]);
 
     force = add3(&force, &ft);
     let nxf = cross(&n, &ft);
     let mnxf = [neg(nxf[0]), neg(nxf[1]), neg(nxf[2])];
     let torque_i = scale3(&mnxf, c_i);
     let torque_j = scale3(&mnxf, c_j);
-    for a in 0..3 {
-        _mm512_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
-        _mm512_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);
-        _mm512_storeu_pd(lanes.tj[a].as_mut_ptr(), torque_j[a]);
-    }
+    (force, torque_i, torque_j, s)
 }

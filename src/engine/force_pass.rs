@@ -53,6 +53,44 @@ pub struct PassOutput<'a> {
     pub spill_torque: &'a mut [DVec3],
     /// One past the highest spill index written (the reduction stops there).
     pub spill_used: usize,
+    /// Scratch of the vector wall law (kept between passes: no allocation per step).
+    pub wall_queue: &'a mut WallQueue,
+}
+
+/// The wall contacts of a pass range waiting for the vector law, in contact order (one
+/// array per component): the sphere, the unit normal from the wall, the overlap (m), the
+/// tangential history (m; the law's result replaces it), and the law's force (N) and torque
+/// (N m) on the sphere.
+#[derive(Debug, Default)]
+pub struct WallQueue {
+    pub particle: Vec<i32>,
+    pub normal: [Vec<f64>; 3],
+    pub delta: Vec<f64>,
+    pub hist: [Vec<f64>; 3],
+    pub force: [Vec<f64>; 3],
+    pub torque: [Vec<f64>; 3],
+}
+
+impl WallQueue {
+    fn clear(&mut self) {
+        self.particle.clear();
+        self.delta.clear();
+        for a in 0..3 {
+            self.normal[a].clear();
+            self.hist[a].clear();
+            self.force[a].clear();
+            self.torque[a].clear();
+        }
+    }
+
+    fn push(&mut self, i: usize, normal: DVec3, delta: f64, hist: [f64; 3]) {
+        self.particle.push(i as i32);
+        self.delta.push(delta);
+        for a in 0..3 {
+            self.normal[a].push(normal[a]);
+            self.hist[a].push(hist[a]);
+        }
+    }
 }
 
 /// The list rows of the pass: `row[i]..row[i+1]` index `nbr`; `hist` is the history slice
@@ -87,6 +125,9 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     }
     // particle–wall
     let (geom, pass) = walls;
+    if inp.vector && vector_walls::<M>(props, inp, geom, pass, out) {
+        return;
+    }
     for i in lo..hi {
         let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
         let (vi, wi) = (inp.vel[i], inp.omega[i]);
@@ -221,6 +262,80 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
     #[cfg(not(target_arch = "x86_64"))]
     {
         let _ = (props, inp, rows, out);
+        false
+    }
+}
+
+/// The wall contacts of `out`'s range with the AVX-512 law when it implements `M` and the
+/// spheres have one material; false (nothing done) otherwise. The geometry runs first for the
+/// whole range (the contacts and their previous histories go into the queue), then the law on
+/// eight contacts at a time, then each sphere gets the sum of its contacts' forces, summed in
+/// contact order as the scalar loop of [`run_pass`] sums them.
+#[inline(always)]
+fn vector_walls<M: ContactLaw>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    geom: &WallGeom<'_>,
+    pass: &mut WallPass<'_, HistOf<M>>,
+    out: &mut PassOutput<'_>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // a history entry read as three f64 (History is repr(C)), one wall property row, and
+        // 32-bit gather offsets of 3 f64 per particle
+        if std::mem::size_of::<HistOf<M>>() != 3 * std::mem::size_of::<f64>()
+            || props.n_materials() != 1
+            || inp.pos.len() > (i32::MAX / 3) as usize
+        {
+            return false;
+        }
+        let Some(keep_attractive) = M::VECTOR_HERTZ else {
+            return false;
+        };
+        let lo = out.lo;
+        let hi = lo + out.force.len();
+        let q = &mut *out.wall_queue;
+        q.clear();
+        let first = pass.contacts_len();
+        for i in lo..hi {
+            pass.for_each_contact(geom, i, inp.pos[i], inp.radius[i], |touch, hist| {
+                // SAFETY: HistOf<M> is three f64 (checked above, repr(C))
+                let h = unsafe { *(hist as *const HistOf<M> as *const [f64; 3]) };
+                q.push(i, touch.normal, touch.overlap, h);
+            });
+        }
+        // SAFETY: the caller set `vector` only after `cpu_supports()`; the queue's particles
+        // are of this pass's range
+        unsafe {
+            if keep_attractive {
+                super::avx512_walls::hertz_history_walls::<true>(props.wall(0), inp, q);
+            } else {
+                super::avx512_walls::hertz_history_walls::<false>(props.wall(0), inp, q);
+            }
+        }
+        // one queue entry per contact pushed, in order
+        for (k, c) in pass.contacts_since(first).iter_mut().enumerate() {
+            let h = [q.hist[0][k], q.hist[1][k], q.hist[2][k]];
+            // SAFETY: as above
+            unsafe { *(&mut c.hist as *mut HistOf<M> as *mut [f64; 3]) = h };
+        }
+        let mut k = 0;
+        for i in lo..hi {
+            let mut f = DVec3::ZERO;
+            let mut t = DVec3::ZERO;
+            while k < q.particle.len() && q.particle[k] as usize == i {
+                f += DVec3::new(q.force[0][k], q.force[1][k], q.force[2][k]);
+                t += DVec3::new(q.torque[0][k], q.torque[1][k], q.torque[2][k]);
+                k += 1;
+            }
+            out.force[i - lo] += f;
+            out.torque[i - lo] += t;
+        }
+        true
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (props, inp, geom, pass, out);
         false
     }
 }

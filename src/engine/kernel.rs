@@ -1,5 +1,6 @@
 //! Which code evaluates the particle–particle contacts: the scalar reference loop, or the
-//! AVX-512 kernel ([`super::avx512_pairs`]) where the CPU has it and the contact law is one it
+//! AVX-512 kernel ([`super::avx512_pairs`]; with one particle material also the wall contact
+//! law, [`super::avx512_walls`]) where the CPU has it and the contact law is one it
 //! implements. Chosen at run time; both give identical bits, so the choice is about speed only.
 
 use crate::laws::ContactLaw;

@@ -5,6 +5,8 @@
 pub mod avx512_pairs; // performance issue: the vector pair kernel
 #[cfg(target_arch = "x86_64")]
 pub mod avx512_scan; // performance issue: the vector distance test of the list rebuild
+#[cfg(target_arch = "x86_64")]
+pub mod avx512_walls; // performance issue: the vector wall contact law
 pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
 pub mod force_pass;

@@ -262,6 +262,16 @@ pub struct WallPass<'a, H> {
 }
 
 impl<H: Copy + Default> WallPass<'_, H> {
+    /// Contacts this pass has found so far.
+    pub fn contacts_len(&self) -> usize {
+        self.out.len()
+    }
+
+    /// The contacts found from the `first`-th on (their histories may be updated in place).
+    pub fn contacts_since(&mut self, first: usize) -> &mut [WallContact<H>] {
+        &mut self.out[first..]
+    }
+
     /// Contacts of particle `i` (called for i in increasing order within a pass), with the
     /// history each had at the last step. `f` evaluates the law and may update the history.
     #[inline]

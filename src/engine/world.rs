@@ -21,6 +21,7 @@ use super::bonds::BondSet; // bonds issue
 use super::clumps::ClumpSet; // bonds issue
 use super::force_pass::{
     balanced_split, run_pass, touching_prefix, uniform_spheres, PassInput, PassOutput, PassRows,
+    WallQueue,
 };
 use super::kernel::{KernelChoice, PairKernel};
 use super::neighbour::{BothFilters, NeighbourList};
@@ -82,6 +83,7 @@ pub struct World<M: ContactLaw> {
     split: usize,
     spill_force: Vec<DVec3>,
     spill_torque: Vec<DVec3>,
+    wall_queues: [WallQueue; 2],
     contacts_prefix: Vec<u32>,
     kernel: PairKernel,
 }
@@ -170,6 +172,7 @@ impl<M: ContactLaw> World<M> {
             split: 0,
             spill_force: Vec::new(),
             spill_torque: Vec::new(),
+            wall_queues: Default::default(),
             contacts_prefix: Vec::new(),
             kernel: PairKernel::best_for::<M>(),
         };
@@ -454,6 +457,7 @@ impl<M: ContactLaw> World<M> {
                     spill_force: &mut [],
                     spill_torque: &mut [],
                     spill_used: 0,
+                    wall_queue: &mut self.wall_queues[0],
                 };
                 let rows = PassRows {
                     row: &nl.row,
@@ -473,6 +477,7 @@ impl<M: ContactLaw> World<M> {
                 let (geom, mut pass_a, mut pass_b) = self.walls.split_pass(m);
                 let props = &self.props;
                 let (row, nbr) = (&nl.row[..], &nl.nbr[..]);
+                let [queue_a, queue_b] = &mut self.wall_queues;
                 let mut out_a = PassOutput {
                     lo: 0,
                     force: fa,
@@ -480,6 +485,7 @@ impl<M: ContactLaw> World<M> {
                     spill_force: &mut self.spill_force,
                     spill_torque: &mut self.spill_torque,
                     spill_used: 0,
+                    wall_queue: queue_a,
                 };
                 let mut out_b = PassOutput {
                     lo: m,
@@ -488,6 +494,7 @@ impl<M: ContactLaw> World<M> {
                     spill_force: &mut [],
                     spill_torque: &mut [],
                     spill_used: 0,
+                    wall_queue: queue_b,
                 };
                 let (inp, geom) = (&inp, &geom);
                 team.join(

@@ -1,0 +1,87 @@
+//! The particle–wall contact law of the force pass, eight wall contacts per AVX-512 vector.
+//!
+//! The geometry (which triangles and planes a sphere touches, with the normal and the overlap)
+//! stays scalar ([`super::walls`]); the law of the contacts it finds, the Hertz normal part with
+//! the total-history tangential part, is the pair kernel's ([`super::avx512_pairs`], the
+//! equations and their sources are there) with the wall's kinematics of
+//! [`super::force_pass::run_pass`]: `n` from the wall to the sphere centre, `delta` the overlap
+//! (m), `R* = r_i`, `m* = m_i`, `v_rel = v_i`, `c_i = r_i - delta/2`, and a wall that neither
+//! moves nor turns (`c_j = 0`, `omega_j = 0`). Same operations in the same order as the scalar
+//! law, so the same bits; the forces of a sphere's wall contacts are summed in contact order,
+//! then added to the sphere, as in the scalar path.
+
+#![cfg(target_arch = "x86_64")]
+
+use super::avx512_pairs::{gather, gather3, hertz_history_law, times3, Kinematics, LawConsts};
+use super::force_pass::{PassInput, WallQueue};
+use crate::laws::PairProps;
+use core::arch::x86_64::*;
+
+const LANES: usize = 8;
+
+/// Evaluates the law of every contact in `q` with the wall properties `wall`: the new
+/// tangential histories go back into `q.hist`, the force (N) and torque (N m) on each sphere
+/// into `q.force`, `q.torque`.
+///
+/// # Safety
+/// The CPU must support AVX-512 F and VL; `q.particle` must index `inp`'s arrays, which must
+/// have fewer than 2^31 / 3 entries.
+#[target_feature(enable = "avx512f,avx512vl")]
+pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
+    wall: &PairProps,
+    inp: &PassInput<'_>,
+    q: &mut WallQueue,
+) {
+    let n = q.particle.len();
+    for a in 0..3 {
+        q.force[a].resize(n, 0.0);
+        q.torque[a].resize(n, 0.0);
+    }
+    let c = LawConsts::of(wall);
+    let k = [
+        _mm512_set1_pd(c.two_e),
+        _mm512_set1_pd(c.eight_g),
+        _mm512_set1_pd(c.four_thirds_e),
+        _mm512_set1_pd(c.minus_two_sqrt56_beta),
+        _mm512_set1_pd(c.st_over_sn_sqrt),
+        _mm512_set1_pd(c.mu),
+    ];
+    let dt = _mm512_set1_pd(inp.dt);
+    let zero = _mm512_setzero_pd();
+    let half = _mm512_set1_pd(0.5);
+    let mut s = 0;
+    while s < n {
+        let m = (n - s).min(LANES);
+        let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
+        let load = |v: &[f64]| _mm512_maskz_loadu_pd(mask, v.as_ptr().add(s));
+        let iv = _mm256_maskz_loadu_epi32(mask, q.particle.as_ptr().add(s));
+        let i3 = times3(iv);
+        let (ri, mi) = match inp.uniform {
+            Some((r, m)) => (_mm512_set1_pd(r), _mm512_set1_pd(m)),
+            None => (
+                gather(mask, iv, inp.radius.as_ptr()),
+                gather(mask, iv, inp.mass.as_ptr()),
+            ),
+        };
+        let delta = load(&q.delta);
+        let kin = Kinematics {
+            n: [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])],
+            delta,
+            r_eff: ri,
+            m_eff: mi,
+            v_rel: gather3(mask, i3, inp.vel),
+            c_i: _mm512_sub_pd(ri, _mm512_mul_pd(half, delta)),
+            c_j: zero,
+            wi: gather3(mask, i3, inp.omega),
+            wj: [zero; 3],
+        };
+        let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
+        let (force, torque, _, hist) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
+        for a in 0..3 {
+            _mm512_mask_storeu_pd(q.hist[a].as_mut_ptr().add(s), mask, hist[a]);
+            _mm512_mask_storeu_pd(q.force[a].as_mut_ptr().add(s), mask, force[a]);
+            _mm512_mask_storeu_pd(q.torque[a].as_mut_ptr().add(s), mask, torque[a]);
+        }
+        s += LANES;
+    }
+}
