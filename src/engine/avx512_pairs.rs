@@ -21,9 +21,10 @@
 //! order. The two paths therefore give identical bits, which `tests/vector_kernel.rs` checks;
 //! the speed comes from doing eight contacts' arithmetic at once, not from cheaper arithmetic.
 //!
-//! How: each row of the half list is scanned eight entries at a time (gathered positions and
-//! radii, broadcast instead when all spheres are equal; a pair that does not touch gets its
-//! history zeroed, as in the scalar path); the touching pairs, with the separation the scan
+//! How: the list entries of the pass's rows are scanned eight at a time across row ends (the
+//! row of each entry from the list's `owner` array; gathered positions and radii, the radii
+//! broadcast instead when all spheres are equal; a pair that does not touch gets its history
+//! zeroed, as in the scalar path); the touching pairs, with the separation the scan
 //! computed, are compressed into a queue on the stack; every eight queued pairs are gathered
 //! into vectors and evaluated, and their forces and torques added in queue order.
 
@@ -86,12 +87,14 @@ impl LawConsts {
 }
 
 /// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
-/// loop of [`super::force_pass::run_pass`] computes them. `hist` points at the history of list
-/// entry `row[lo]`, three f64 (the tangential displacement, m) per entry.
+/// loop of [`super::force_pass::run_pass`] computes them. `owner[k]` is the row of entry `k`;
+/// `hist` points at the history of list entry `row[lo]`, three f64 (the tangential
+/// displacement, m) per entry.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F and VL ([`cpu_supports`]); `hist` must be valid for reads
-/// and writes of 3 f64 per list entry of the rows; `row`, `nbr` must index `inp`'s arrays,
+/// and writes of 3 f64 per list entry of the rows; `row`, `nbr`, `owner` (as long as `nbr`)
+/// must index `inp`'s arrays,
 /// which must have fewer than 2^31 / 3 entries.
 #[target_feature(enable = "avx512f,avx512vl")]
 pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
@@ -99,6 +102,7 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     inp: &PassInput<'_>,
     row: &[u32],
     nbr: &[u32],
+    owner: &[u32],
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
@@ -115,66 +119,60 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     let single = LawConsts::of(props.pair(0, 0));
     let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let zero = _mm512_setzero_pd();
-    for i in lo..hi {
-        let (s, e) = (row[i] as usize, row[i + 1] as usize);
-        if s == e {
-            continue;
+    // the entries of the range eight at a time, across row ends (a branch per row end would
+    // be mispredicted about once per row); which touch: the scalar test `dist2 >= rs^2`
+    // negated, NaN counting as touching as it does there
+    let (first, last) = (row[lo] as usize, row[hi] as usize);
+    let mut k = first;
+    while k < last {
+        let m = (last - k).min(LANES);
+        let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
+        let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
+        let iv = _mm256_maskz_loadu_epi32(mask, owner.as_ptr().add(k) as *const i32);
+        let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
+        let xi = gather3(mask, times3(iv), inp.pos);
+        let xj = gather3(mask, times3(jv), inp.pos);
+        let (ri, rj) = match inp.uniform {
+            Some((r, _)) => (_mm512_set1_pd(r), _mm512_set1_pd(r)),
+            None => (
+                gather(mask, iv, inp.radius.as_ptr()),
+                gather(mask, jv, inp.radius.as_ptr()),
+            ),
+        };
+        let d = sub3(&xi, &xj);
+        let rs = add(ri, rj);
+        let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
+        // not touching: a new contact starts without history (LIGGGHTS)
+        let apart = mask & !touch;
+        if apart != 0 {
+            // the entries' histories are contiguous: three masked stores of 8 f64 each
+            let h = hist.add(3 * (k - hist_base));
+            let bits = SPREAD3[apart as usize];
+            _mm512_mask_storeu_pd(h, bits as u8, zero);
+            _mm512_mask_storeu_pd(h.add(8), (bits >> 8) as u8, zero);
+            _mm512_mask_storeu_pd(h.add(16), (bits >> 16) as u8, zero);
         }
-        let x = inp.pos[i];
-        let xi = [
-            _mm512_set1_pd(x.x),
-            _mm512_set1_pd(x.y),
-            _mm512_set1_pd(x.z),
-        ];
-        let ri = _mm512_set1_pd(inp.radius[i]);
-        let iv = _mm256_set1_epi32(i as i32);
-        let mut k = s;
-        while k < e {
-            // eight list entries at once: which touch (the scalar test `dist2 >= rs^2` negated,
-            // NaN counting as touching as it does there)
-            let m = (e - k).min(LANES);
-            let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
-            let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
-            let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
-            let xj = gather3(mask, times3(jv), inp.pos);
-            let rj = match inp.uniform {
-                Some((r, _)) => _mm512_set1_pd(r),
-                None => gather(mask, jv, inp.radius.as_ptr()),
-            };
-            let d = sub3(&xi, &xj);
-            let rs = add(ri, rj);
-            let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
-            // not touching: a new contact starts without history (LIGGGHTS)
-            let apart = mask & !touch;
-            if apart != 0 {
-                // the row's histories are contiguous: three masked stores of 8 f64 each
-                let h = hist.add(3 * (k - hist_base));
-                let bits = SPREAD3[apart as usize];
-                _mm512_mask_storeu_pd(h, bits as u8, zero);
-                _mm512_mask_storeu_pd(h.add(8), (bits >> 8) as u8, zero);
-                _mm512_mask_storeu_pd(h.add(16), (bits >> 16) as u8, zero);
-            }
-            // compressed in registers, stored whole (the queue has room): a compressing store to
-            // memory is slow on Intel cores
-            let n = q.len;
-            _mm256_storeu_si256(q.i.as_mut_ptr().add(n) as *mut __m256i, iv);
-            let (jc, kc) = (
-                _mm256_maskz_compress_epi32(touch, jv),
-                _mm256_maskz_compress_epi32(touch, kv),
-            );
-            _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
-            _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
-            for (a, da) in d.iter().enumerate() {
-                let dc = _mm512_maskz_compress_pd(touch, *da);
-                _mm512_storeu_pd(q.d[a].as_mut_ptr().add(n), dc);
-            }
-            q.len += touch.count_ones() as usize;
-            if q.len >= QUEUE {
-                evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
-                q.len = 0;
-            }
-            k += LANES;
+        // compressed in registers, stored whole (the queue has room): a compressing store to
+        // memory is slow on Intel cores
+        let n = q.len;
+        let (ic, jc, kc) = (
+            _mm256_maskz_compress_epi32(touch, iv),
+            _mm256_maskz_compress_epi32(touch, jv),
+            _mm256_maskz_compress_epi32(touch, kv),
+        );
+        _mm256_storeu_si256(q.i.as_mut_ptr().add(n) as *mut __m256i, ic);
+        _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
+        _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
+        for (a, da) in d.iter().enumerate() {
+            let dc = _mm512_maskz_compress_pd(touch, *da);
+            _mm512_storeu_pd(q.d[a].as_mut_ptr().add(n), dc);
         }
+        q.len += touch.count_ones() as usize;
+        if q.len >= QUEUE {
+            evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+            q.len = 0;
+        }
+        k += LANES;
     }
     evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
 }

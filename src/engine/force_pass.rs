@@ -93,11 +93,12 @@ impl WallQueue {
     }
 }
 
-/// The list rows of the pass: `row[i]..row[i+1]` index `nbr`; `hist` is the history slice
-/// starting at `row[lo]`.
+/// The list rows of the pass: `row[i]..row[i+1]` index `nbr` (and `owner`, the row of each
+/// entry); `hist` is the history slice starting at `row[lo]`.
 pub struct PassRows<'a, H> {
     pub row: &'a [u32],
     pub nbr: &'a [u32],
+    pub owner: &'a [u32],
     pub hist: &'a mut [H],
 }
 
@@ -237,7 +238,7 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
         }
         // the kernel's gathers take 32-bit offsets of 3 f64 per particle and per list entry
         let limit = (i32::MAX / 3) as usize;
-        if inp.pos.len() > limit || rows.nbr.len() > limit {
+        if inp.pos.len() > limit || rows.nbr.len() > limit || rows.owner.len() != rows.nbr.len() {
             return false;
         }
         let hist = rows.hist.as_mut_ptr() as *mut f64;
@@ -247,12 +248,12 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
         match M::VECTOR_HERTZ {
             Some(true) => unsafe {
                 super::avx512_pairs::hertz_history_pairs::<true, SPILL>(
-                    props, inp, rows.row, rows.nbr, hist, out,
+                    props, inp, rows.row, rows.nbr, rows.owner, hist, out,
                 )
             },
             Some(false) => unsafe {
                 super::avx512_pairs::hertz_history_pairs::<false, SPILL>(
-                    props, inp, rows.row, rows.nbr, hist, out,
+                    props, inp, rows.row, rows.nbr, rows.owner, hist, out,
                 )
             },
             None => return false,

@@ -150,6 +150,8 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub skin: f64,
     pub row: Vec<u32>,
     pub nbr: Vec<u32>,
+    /// The row (particle i) of each entry, for scans that run across row ends.
+    pub owner: Vec<u32>,
     pub hist: Vec<H>,
     pub grid: CellGrid,
     old_row: Vec<u32>,
@@ -173,6 +175,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             skin,
             row: vec![0],
             nbr: Vec::new(),
+            owner: Vec::new(),
             hist: Vec::new(),
             grid: CellGrid::default(),
             old_row: Vec::new(),
@@ -280,6 +283,11 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
                 self.nbr.extend_from_slice(&b.1);
                 self.hist.extend_from_slice(&b.2);
             }
+        }
+        self.owner.clear();
+        for (i, w) in self.row.windows(2).enumerate() {
+            self.owner
+                .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
         }
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(&p.pos);
@@ -513,8 +521,10 @@ mod tests {
         assert!(!p.id.contains(&dropped));
         assert_eq!(listed(&p, &l), brute(&p, skin));
         let mut carried = 0;
+        assert_eq!(l.owner.len(), l.nbr.len());
         for i in 0..p.len() {
             for k in l.row[i] as usize..l.row[i + 1] as usize {
+                assert_eq!(l.owner[k] as usize, i, "entry {k}");
                 let j = l.nbr[k] as usize;
                 let code = p.id[i].min(p.id[j]) * 100_000 + p.id[i].max(p.id[j]);
                 assert!(l.hist[k] == code || l.hist[k] == 0);

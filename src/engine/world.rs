@@ -462,6 +462,7 @@ impl<M: ContactLaw> World<M> {
                 let rows = PassRows {
                     row: &nl.row,
                     nbr: &nl.nbr,
+                    owner: &nl.owner,
                     hist: &mut nl.hist,
                 };
                 run_pass::<M, false>(&law, &self.props, &inp, rows, (&geom, &mut pass), &mut out);
@@ -476,7 +477,7 @@ impl<M: ContactLaw> World<M> {
                 let (ha, hb) = nl.hist.split_at_mut(nl.row[m] as usize);
                 let (geom, mut pass_a, mut pass_b) = self.walls.split_pass(m);
                 let props = &self.props;
-                let (row, nbr) = (&nl.row[..], &nl.nbr[..]);
+                let (row, nbr, owner) = (&nl.row[..], &nl.nbr[..], &nl.owner[..]);
                 let [queue_a, queue_b] = &mut self.wall_queues;
                 let mut out_a = PassOutput {
                     lo: 0,
@@ -499,11 +500,21 @@ impl<M: ContactLaw> World<M> {
                 let (inp, geom) = (&inp, &geom);
                 team.join(
                     || {
-                        let rows = PassRows { row, nbr, hist: ha };
+                        let rows = PassRows {
+                            row,
+                            nbr,
+                            owner,
+                            hist: ha,
+                        };
                         run_pass::<M, true>(&law, props, inp, rows, (geom, &mut pass_a), &mut out_a)
                     },
                     || {
-                        let rows = PassRows { row, nbr, hist: hb };
+                        let rows = PassRows {
+                            row,
+                            nbr,
+                            owner,
+                            hist: hb,
+                        };
                         run_pass::<M, false>(
                             &law,
                             props,
