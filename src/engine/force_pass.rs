@@ -298,12 +298,17 @@ fn vector_walls<M: ContactLaw>(
         let q = &mut *out.wall_queue;
         q.clear();
         let first = pass.contacts_len();
-        for i in lo..hi {
+        let mut geometry = |i: usize| {
             pass.for_each_contact(geom, i, inp.pos[i], inp.radius[i], |touch, hist| {
                 // SAFETY: HistOf<M> is three f64 (checked above, repr(C))
                 let h = unsafe { *(hist as *const HistOf<M> as *const [f64; 3]) };
                 q.push(i, touch.normal, touch.overlap, h);
             });
+        };
+        // only the particles that can touch a wall (no branch per particle that cannot)
+        match geom.reachable(lo, hi) {
+            Some(reach) => reach.iter().for_each(|&i| geometry(i as usize)),
+            _ => (lo..hi).for_each(geometry),
         }
         // SAFETY: the caller set `vector` only after `cpu_supports()`; the queue's particles
         // are of this pass's range

@@ -49,6 +49,8 @@ pub struct WallSet<H: Copy + Default> {
     pub planes: Vec<Plane>,
     cand_row: Vec<u32>,
     cand: Vec<TriRef>,
+    /// the particles with at least one candidate triangle, increasing
+    with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
     pub contacts: Vec<WallContact<H>>,
     prev: Vec<WallContact<H>>,
@@ -93,6 +95,7 @@ impl<H: Copy + Default> WallSet<H> {
             planes,
             cand_row: vec![0],
             cand: Vec::new(),
+            with_cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
             hits: Vec::new(),
@@ -170,6 +173,10 @@ impl<H: Copy + Default> WallSet<H> {
         } else {
             self.cand_row.resize(pos.len() + 1, 0);
         }
+        self.with_cand.clear();
+        let rows = self.cand_row.windows(2).enumerate();
+        self.with_cand
+            .extend(rows.filter(|(_, w)| w[1] > w[0]).map(|(i, _)| i as u32));
         // history: renumber the particles of the contacts of the last step
         self.new_of_old.clear();
         self.new_of_old.resize(n_old, u32::MAX);
@@ -217,6 +224,7 @@ impl<H: Copy + Default> WallSet<H> {
             planes: &self.planes,
             cand_row: &self.cand_row,
             cand: &self.cand,
+            with_cand: &self.with_cand,
         };
         let a = WallPass {
             prev: prev_a,
@@ -250,6 +258,22 @@ pub struct WallGeom<'a> {
     planes: &'a [Plane],
     cand_row: &'a [u32],
     cand: &'a [TriRef],
+    with_cand: &'a [u32],
+}
+
+impl WallGeom<'_> {
+    /// The particles of `lo..hi` that can touch a wall until the next rebuild, in increasing
+    /// order, when that is not all of them: those with a candidate triangle, if no plane is
+    /// active. `None` when a plane is active (every particle is tested against it).
+    pub fn reachable(&self, lo: usize, hi: usize) -> Option<&[u32]> {
+        if self.planes.iter().any(|p| p.active) {
+            return None;
+        }
+        let w = self.with_cand;
+        let a = w.partition_point(|&i| (i as usize) < lo);
+        let b = w.partition_point(|&i| (i as usize) < hi);
+        Some(&w[a..b])
+    }
 }
 
 /// One thread's share of a force pass: its particles in increasing order, the contacts of the
@@ -354,6 +378,32 @@ mod tests {
     /// contacts, in the same order, as every triangle of the walls, for spheres moved by up to
     /// skin/2 since the rebuild (the neighbour list's rebuild rule).
     #[test]
+    fn an_active_plane_makes_every_particle_reachable() {
+        let plane = Plane {
+            point: DVec3::ZERO,
+            normal: DVec3::Z,
+            gate: true,
+            active: true,
+        };
+        let mut walls = WallSet::<()>::new(Vec::new(), Vec::new(), vec![plane], 1.0, 0.1).unwrap();
+        let pos = [DVec3::Z, DVec3::Z * 5.0];
+        walls.rebuild(&pos, &[0.5; 2], 0.1, &[0, 1], 2);
+        walls.begin_pass();
+        assert_eq!(walls.pass().0.reachable(0, 2), None);
+        // the gate plane removed: no plane, no mesh, nothing to touch
+        assert!(walls.open_gate());
+        walls.begin_pass();
+        assert_eq!(walls.pass().0.reachable(0, 2), Some(&[][..]));
+    }
+
+    fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {
+        let n = g.cand_row.len() - 1;
+        (0..n as u32)
+            .filter(|&i| g.cand_row[i as usize + 1] > g.cand_row[i as usize])
+            .collect()
+    }
+
+    #[test]
     fn kept_candidates_find_every_contact_until_the_next_rebuild() {
         let f = VFunnel::default();
         let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
@@ -433,6 +483,17 @@ mod tests {
             .collect();
         walls.begin_pass();
         let (geom, mut pass) = walls.pass();
+        // the particles that can touch: exactly those with candidates, any sub-range
+        let rows = walls_rows_with_candidates(&geom);
+        assert!(!rows.is_empty() && rows.len() < moved.len());
+        assert_eq!(geom.reachable(0, moved.len()), Some(&rows[..]));
+        let (lo, hi) = (moved.len() / 3, 2 * moved.len() / 3);
+        let part: Vec<u32> = rows
+            .iter()
+            .copied()
+            .filter(|&i| (lo..hi).contains(&(i as usize)))
+            .collect();
+        assert_eq!(geom.reachable(lo, hi), Some(&part[..]));
         let mut hits = Vec::new();
         let mut contacts = 0;
         for (i, p) in moved.iter().enumerate() {
