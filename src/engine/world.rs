@@ -94,6 +94,8 @@ struct KickInput<'a> {
     torque: &'a [DVec3],
     inv_mass: &'a [f64],
     inv_inertia: &'a [f64],
+    /// Run the AVX-512 loops ([`super::avx512_kick`], same bits); the CPU was checked.
+    vector: bool,
 }
 
 /// Half kick and drift of spheres `lo..lo + vel.len()`; true if one moved more than
@@ -110,6 +112,17 @@ fn kick_drift_range(
     dt: f64,
     lim2: f64,
 ) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if k.vector {
+        let n = vel.len();
+        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
+        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
+        let (pos, built) = (&mut pos[..n], &built[lo..lo + n]);
+        // SAFETY: `vector` only after the CPU check; every slice is n long
+        return unsafe {
+            super::avx512_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+        };
+    }
     let mut moved = false;
     for (a, ((v, w), x)) in vel
         .iter_mut()
@@ -128,6 +141,15 @@ fn kick_drift_range(
 
 /// Half kick of spheres `lo..lo + vel.len()`.
 fn kick_range(k: &KickInput<'_>, lo: usize, vel: &mut [DVec3], omega: &mut [DVec3], h: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if k.vector {
+        let n = vel.len();
+        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
+        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
+        // SAFETY: `vector` only after the CPU check; every slice is n long
+        unsafe { super::avx512_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
+        return;
+    }
     for (a, (v, w)) in vel.iter_mut().zip(omega.iter_mut()).enumerate() {
         let i = lo + a;
         *v += k.force[i] * (h * k.inv_mass[i]);
@@ -280,6 +302,7 @@ impl<M: ContactLaw> World<M> {
             torque: &p.torque,
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
+            vector: self.kernel == PairKernel::Avx512,
         };
         match self.team.as_ref() {
             None => kick_drift_range(
@@ -317,6 +340,7 @@ impl<M: ContactLaw> World<M> {
             torque: &p.torque,
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
+            vector: self.kernel == PairKernel::Avx512,
         };
         match self.team.as_ref() {
             None => kick_range(&k, 0, &mut p.vel, &mut p.omega, h),

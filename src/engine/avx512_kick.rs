@@ -1,0 +1,225 @@
+//! The half kicks and the drift of velocity Verlet, eight spheres per AVX-512 iteration.
+//!
+//! The same operations in the same order as the scalar loops of [`super::world`] (`v += F *
+//! (h / m)` written as `F * (h * m^-1)`, `x += v dt`, the moved test on
+//! `|x - x_built|^2 = (dx^2 + dy^2) + dz^2`), so the same bits. The `DVec3` arrays are read as
+//! flat f64 (x, y, z of each sphere in turn): eight spheres are three vectors, and each
+//! sphere's factor `h * m^-1` is spread to its three components by a permutation.
+
+#![cfg(target_arch = "x86_64")]
+
+use core::arch::x86_64::*;
+use glam::DVec3;
+
+/// Lane l of vector c (c = 0, 1, 2) of eight spheres' flat components belongs to sphere
+/// (8 c + l) / 3.
+const SPREAD: [[i64; 8]; 3] = {
+    let mut t = [[0i64; 8]; 3];
+    let mut c = 0;
+    while c < 3 {
+        let mut l = 0;
+        while l < 8 {
+            t[c][l] = ((8 * c + l) / 3) as i64;
+            l += 1;
+        }
+        c += 1;
+    }
+    t
+};
+
+/// `v += a * (h * s)` for eight spheres from `p` (flat f64 index 3 p): `a`, `v` flat arrays, `s`
+/// one factor per sphere.
+#[inline]
+#[target_feature(enable = "avx512f")]
+unsafe fn kick8(v: *mut f64, a: *const f64, s: *const f64, h: __m512d, p: usize) -> [__m512d; 3] {
+    let hs = _mm512_mul_pd(h, _mm512_loadu_pd(s.add(p)));
+    let mut out = [_mm512_setzero_pd(); 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        let idx = _mm512_loadu_epi64(SPREAD[c].as_ptr());
+        let f = _mm512_permutexvar_pd(idx, hs);
+        let at = 3 * p + 8 * c;
+        let nv = _mm512_add_pd(
+            _mm512_loadu_pd(v.add(at)),
+            _mm512_mul_pd(_mm512_loadu_pd(a.add(at)), f),
+        );
+        _mm512_storeu_pd(v.add(at), nv);
+        *o = nv;
+    }
+    out
+}
+
+fn flat(v: &[DVec3]) -> *const f64 {
+    v.as_ptr() as *const f64
+}
+fn flat_mut(v: &mut [DVec3]) -> *mut f64 {
+    v.as_mut_ptr() as *mut f64
+}
+
+/// Half kick of spheres `0..vel.len()`: `v += F * (h * inv_mass)`, `omega += T * (h *
+/// inv_inertia)`.
+///
+/// # Safety
+/// The CPU must support AVX-512 F; every slice must be at least `vel.len()` long.
+#[target_feature(enable = "avx512f")]
+pub unsafe fn kick(
+    force: &[DVec3],
+    torque: &[DVec3],
+    inv_mass: &[f64],
+    inv_inertia: &[f64],
+    vel: &mut [DVec3],
+    omega: &mut [DVec3],
+    h: f64,
+) {
+    let n = vel.len();
+    let hv = _mm512_set1_pd(h);
+    let (v, w) = (flat_mut(vel), flat_mut(omega));
+    let mut p = 0;
+    while p + 8 <= n {
+        kick8(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick8(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        p += 8;
+    }
+    for a in p..n {
+        vel[a] += force[a] * (h * inv_mass[a]);
+        omega[a] += torque[a] * (h * inv_inertia[a]);
+    }
+}
+
+/// Half kick and drift of spheres `0..vel.len()` ([`kick`], then `x += v dt`); true if one is
+/// farther than sqrt(lim2) from `built`.
+///
+/// # Safety
+/// As [`kick`]; `pos` and `built` at least `vel.len()` long too.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx512f")]
+pub unsafe fn kick_drift(
+    force: &[DVec3],
+    torque: &[DVec3],
+    inv_mass: &[f64],
+    inv_inertia: &[f64],
+    vel: &mut [DVec3],
+    omega: &mut [DVec3],
+    pos: &mut [DVec3],
+    built: &[DVec3],
+    h: f64,
+    dt: f64,
+    lim2: f64,
+) -> bool {
+    let n = vel.len();
+    let (hv, dtv, lim) = (_mm512_set1_pd(h), _mm512_set1_pd(dt), _mm512_set1_pd(lim2));
+    let (v, w, x, b) = (flat_mut(vel), flat_mut(omega), flat_mut(pos), flat(built));
+    // the x, y and z components of eight spheres out of their three flat vectors: indices
+    // into (first, second) then into (that, third)
+    let pick = |a: [i64; 8]| _mm512_loadu_epi64(a.as_ptr());
+    let (x01, x2) = (
+        pick([0, 3, 6, 9, 12, 15, 0, 0]),
+        pick([0, 1, 2, 3, 4, 5, 10, 13]),
+    );
+    let (y01, y2) = (
+        pick([1, 4, 7, 10, 13, 0, 0, 0]),
+        pick([0, 1, 2, 3, 4, 8, 11, 14]),
+    );
+    let (z01, z2) = (
+        pick([2, 5, 8, 11, 14, 0, 0, 0]),
+        pick([0, 1, 2, 3, 4, 9, 12, 15]),
+    );
+    let mut moved: __mmask8 = 0;
+    let mut p = 0;
+    while p + 8 <= n {
+        let nv = kick8(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick8(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        let mut sq = [_mm512_setzero_pd(); 3];
+        for c in 0..3 {
+            let at = 3 * p + 8 * c;
+            let nx = _mm512_add_pd(_mm512_loadu_pd(x.add(at)), _mm512_mul_pd(nv[c], dtv));
+            _mm512_storeu_pd(x.add(at), nx);
+            let d = _mm512_sub_pd(nx, _mm512_loadu_pd(b.add(at)));
+            sq[c] = _mm512_mul_pd(d, d);
+        }
+        let comp = |i01: __m512i, i2: __m512i| {
+            _mm512_permutex2var_pd(_mm512_permutex2var_pd(sq[0], i01, sq[1]), i2, sq[2])
+        };
+        let (sx, sy, sz) = (comp(x01, x2), comp(y01, y2), comp(z01, z2));
+        let len2 = _mm512_add_pd(_mm512_add_pd(sx, sy), sz);
+        moved |= _mm512_cmp_pd_mask::<_CMP_GT_OQ>(len2, lim);
+        p += 8;
+    }
+    let mut moved = moved != 0;
+    for a in p..n {
+        vel[a] += force[a] * (h * inv_mass[a]);
+        omega[a] += torque[a] * (h * inv_inertia[a]);
+        pos[a] += vel[a] * dt;
+        moved |= (pos[a] - built[a]).length_squared() > lim2;
+    }
+    moved
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn v3(r: &mut impl Rng) -> Vec<DVec3> {
+        (0..21)
+            .map(|_| DVec3::new(r.gen(), r.gen(), r.gen()) - 0.5)
+            .collect()
+    }
+
+    #[test]
+    fn the_vector_kicks_give_the_scalar_bits_and_the_moved_test() {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            println!("NOT MEASURED: no AVX-512 on this CPU");
+            return;
+        }
+        let mut r = rand::rngs::StdRng::seed_from_u64(7);
+        let (f, t, built) = (v3(&mut r), v3(&mut r), v3(&mut r));
+        let im: Vec<f64> = (0..21).map(|_| r.gen_range(1.0..9.0)).collect();
+        let ii: Vec<f64> = (0..21).map(|_| r.gen_range(1.0..9.0)).collect();
+        let (v0, w0, x0) = (v3(&mut r), v3(&mut r), built.clone());
+        let (h, dt) = (0.37, 0.74);
+        let bits = |a: &[DVec3]| {
+            a.iter()
+                .map(|v| v.to_array().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        // the limit between two spheres' displacements: one of them (a different one for each
+        // limit) moved farther, in the vector part and in the scalar tail
+        let mut d2: Vec<f64> = (0..21)
+            .map(|a| {
+                let (mut v, x) = (v0[a], x0[a]);
+                v += f[a] * (h * im[a]);
+                ((x + v * dt) - built[a]).length_squared()
+            })
+            .collect();
+        d2.sort_by(f64::total_cmp);
+        for lim2 in [d2[20] * 1.01, d2[20] * 0.99, d2[19] * 0.99] {
+            let (mut vs, mut ws, mut xs) = (v0.clone(), w0.clone(), x0.clone());
+            let mut moved_s = false;
+            for a in 0..21 {
+                vs[a] += f[a] * (h * im[a]);
+                ws[a] += t[a] * (h * ii[a]);
+                xs[a] += vs[a] * dt;
+                moved_s |= (xs[a] - built[a]).length_squared() > lim2;
+            }
+            let (mut vv, mut wv, mut xv) = (v0.clone(), w0.clone(), x0.clone());
+            let moved_v = unsafe {
+                kick_drift(
+                    &f, &t, &im, &ii, &mut vv, &mut wv, &mut xv, &built, h, dt, lim2,
+                )
+            };
+            assert_eq!(moved_v, moved_s, "lim2 {lim2}");
+            assert_eq!(
+                (bits(&vv), bits(&wv), bits(&xv)),
+                (bits(&vs), bits(&ws), bits(&xs))
+            );
+        }
+        let (mut vs, mut ws) = (v0.clone(), w0.clone());
+        for a in 0..21 {
+            vs[a] += f[a] * (h * im[a]);
+            ws[a] += t[a] * (h * ii[a]);
+        }
+        let (mut vv, mut wv) = (v0.clone(), w0.clone());
+        unsafe { kick(&f, &t, &im, &ii, &mut vv, &mut wv, h) };
+        assert_eq!((bits(&vv), bits(&wv)), (bits(&vs), bits(&ws)));
+    }
+}
