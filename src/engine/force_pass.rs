@@ -33,7 +33,7 @@ pub struct PassInput<'a> {
 
 /// `Some((radius, mass))` if all spheres have the same radius and the same mass (bit for bit),
 /// as in a monodisperse scene; `None` otherwise or when there are none. Checked at every pass
-/// (clumps change member masses): a branch-free scan, about a microsecond at 4,000 spheres.
+/// (clumps change member masses), with one branch-free pass over the two arrays.
 pub fn uniform_spheres(radius: &[f64], mass: &[f64]) -> Option<(f64, f64)> {
     let (&r0, &m0) = (radius.first()?, mass.first()?);
     let (rb, mb) = (r0.to_bits(), m0.to_bits());

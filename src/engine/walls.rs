@@ -374,9 +374,6 @@ mod tests {
     use crate::geometry::vfunnel::VFunnel;
     use rand::{Rng, SeedableRng};
 
-    /// The candidate triangles kept at a rebuild (those within radius + skin) give the same
-    /// contacts, in the same order, as every triangle of the walls, for spheres moved by up to
-    /// skin/2 since the rebuild (the neighbour list's rebuild rule).
     #[test]
     fn an_active_plane_makes_every_particle_reachable() {
         let plane = Plane {
@@ -403,6 +400,9 @@ mod tests {
             .collect()
     }
 
+    /// The candidate triangles kept at a rebuild (those within radius + skin) give the same
+    /// contacts, in the same order, as every triangle of the walls, for spheres moved by up to
+    /// skin/2 since the rebuild (the neighbour list's rebuild rule).
     #[test]
     fn kept_candidates_find_every_contact_until_the_next_rebuild() {
         let f = VFunnel::default();
