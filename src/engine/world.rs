@@ -83,6 +83,9 @@ pub struct World<M: ContactLaw> {
     split: usize,
     spill_force: Vec<DVec3>,
     spill_torque: Vec<DVec3>,
+    /// length of the spill buffers, for the list build and split in `spill_key`
+    spill_len: usize,
+    spill_key: (u64, usize),
     wall_queues: [WallQueue; 2],
     contacts_prefix: Vec<u32>,
     kernel: PairKernel,
@@ -194,6 +197,8 @@ impl<M: ContactLaw> World<M> {
             split: 0,
             spill_force: Vec::new(),
             spill_torque: Vec::new(),
+            spill_len: 0,
+            spill_key: (u64::MAX, 0),
             wall_queues: Default::default(),
             contacts_prefix: Vec::new(),
             kernel: PairKernel::best_for::<M>(),
@@ -494,8 +499,20 @@ impl<M: ContactLaw> World<M> {
             Some(team) => {
                 let n = p.pos.len();
                 let m = self.split.min(n);
-                self.spill_force.resize(n - m, DVec3::ZERO);
-                self.spill_torque.resize(n - m, DVec3::ZERO);
+                // the spill buffers reach only as far as the first range's rows do (a boundary
+                // layer, not the whole second range); found once per list build and split
+                if self.spill_key != (nl.rebuilds, m) {
+                    let first_rows = &nl.nbr[..nl.row[m] as usize];
+                    let reach = first_rows
+                        .iter()
+                        .map(|&j| j as usize + 1)
+                        .max()
+                        .unwrap_or(0);
+                    self.spill_len = reach.saturating_sub(m);
+                    self.spill_key = (nl.rebuilds, m);
+                }
+                self.spill_force.resize(self.spill_len, DVec3::ZERO);
+                self.spill_torque.resize(self.spill_len, DVec3::ZERO);
                 let (fa, fb) = p.force.split_at_mut(m);
                 let (ta, tb) = p.torque.split_at_mut(m);
                 let (ha, hb) = nl.hist.split_at_mut(nl.row[m] as usize);
