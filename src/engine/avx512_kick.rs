@@ -55,8 +55,8 @@ fn flat_mut(v: &mut [DVec3]) -> *mut f64 {
     v.as_mut_ptr() as *mut f64
 }
 
-/// Half kick of spheres `0..vel.len()`: `v += F * (h * inv_mass)`, `omega += T * (h *
-/// inv_inertia)`.
+/// Half kick of the spheres `0..8 k` of `0..vel.len()` (eight at a time): `v += F * (h *
+/// inv_mass)`, `omega += T * (h * inv_inertia)`. Returns 8 k: the caller kicks the rest.
 ///
 /// # Safety
 /// The CPU must support AVX-512 F; every slice must be at least `vel.len()` long.
@@ -69,7 +69,7 @@ pub unsafe fn kick(
     vel: &mut [DVec3],
     omega: &mut [DVec3],
     h: f64,
-) {
+) -> usize {
     let n = vel.len();
     let hv = _mm512_set1_pd(h);
     let (v, w) = (flat_mut(vel), flat_mut(omega));
@@ -79,14 +79,11 @@ pub unsafe fn kick(
         kick8(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         p += 8;
     }
-    for a in p..n {
-        vel[a] += force[a] * (h * inv_mass[a]);
-        omega[a] += torque[a] * (h * inv_inertia[a]);
-    }
+    p
 }
 
-/// Half kick and drift of spheres `0..vel.len()` ([`kick`], then `x += v dt`); true if one is
-/// farther than sqrt(lim2) from `built`.
+/// Half kick and drift of the spheres `0..8 k` of `0..vel.len()` ([`kick`], then `x += v
+/// dt`). Returns 8 k, and true if one of them is farther than sqrt(lim2) from `built`.
 ///
 /// # Safety
 /// As [`kick`]; `pos` and `built` at least `vel.len()` long too.
@@ -104,7 +101,7 @@ pub unsafe fn kick_drift(
     h: f64,
     dt: f64,
     lim2: f64,
-) -> bool {
+) -> (usize, bool) {
     let n = vel.len();
     let (hv, dtv, lim) = (_mm512_set1_pd(h), _mm512_set1_pd(dt), _mm512_set1_pd(lim2));
     let (v, w, x, b) = (flat_mut(vel), flat_mut(omega), flat_mut(pos), flat(built));
@@ -144,14 +141,7 @@ pub unsafe fn kick_drift(
         moved |= _mm512_cmp_pd_mask::<_CMP_GT_OQ>(len2, lim);
         p += 8;
     }
-    let mut moved = moved != 0;
-    for a in p..n {
-        vel[a] += force[a] * (h * inv_mass[a]);
-        omega[a] += torque[a] * (h * inv_inertia[a]);
-        pos[a] += vel[a] * dt;
-        moved |= (pos[a] - built[a]).length_squared() > lim2;
-    }
-    moved
+    (p, moved != 0)
 }
 
 #[cfg(test)]
@@ -182,44 +172,45 @@ mod tests {
                 .map(|v| v.to_array().map(f64::to_bits))
                 .collect::<Vec<_>>()
         };
-        // the limit between two spheres' displacements: one of them (a different one for each
-        // limit) moved farther, in the vector part and in the scalar tail
-        let mut d2: Vec<f64> = (0..21)
-            .map(|a| {
-                let (mut v, x) = (v0[a], x0[a]);
-                v += f[a] * (h * im[a]);
-                ((x + v * dt) - built[a]).length_squared()
-            })
-            .collect();
-        d2.sort_by(f64::total_cmp);
-        for lim2 in [d2[20] * 1.01, d2[20] * 0.99, d2[19] * 0.99] {
+        // the vector loops do the first 16 spheres and leave the tail of 5 to the caller
+        let head = 16;
+        let scalar = |lim2: f64| {
             let (mut vs, mut ws, mut xs) = (v0.clone(), w0.clone(), x0.clone());
-            let mut moved_s = false;
-            for a in 0..21 {
+            let mut moved = false;
+            for a in 0..head {
                 vs[a] += f[a] * (h * im[a]);
                 ws[a] += t[a] * (h * ii[a]);
                 xs[a] += vs[a] * dt;
-                moved_s |= (xs[a] - built[a]).length_squared() > lim2;
+                moved |= (xs[a] - built[a]).length_squared() > lim2;
             }
+            (vs, ws, xs, moved)
+        };
+        // limits just above and below the largest displacement of the first 16 (whichever
+        // lane it is in); the tail's spheres are not tested
+        let moved_to = scalar(0.0).2;
+        let d2 = moved_to
+            .iter()
+            .zip(&built)
+            .map(|(x, b)| (*x - *b).length_squared());
+        let head_max = d2.take(head).fold(0.0, f64::max);
+        for (lim2, want) in [(head_max * 1.01, false), (head_max * 0.99, true)] {
+            let (vs, ws, xs, moved_s) = scalar(lim2);
+            assert_eq!(moved_s, want);
             let (mut vv, mut wv, mut xv) = (v0.clone(), w0.clone(), x0.clone());
-            let moved_v = unsafe {
+            let done = unsafe {
                 kick_drift(
                     &f, &t, &im, &ii, &mut vv, &mut wv, &mut xv, &built, h, dt, lim2,
                 )
             };
-            assert_eq!(moved_v, moved_s, "lim2 {lim2}");
+            assert_eq!(done, (head, want), "lim2 {lim2}");
             assert_eq!(
                 (bits(&vv), bits(&wv), bits(&xv)),
                 (bits(&vs), bits(&ws), bits(&xs))
             );
         }
-        let (mut vs, mut ws) = (v0.clone(), w0.clone());
-        for a in 0..21 {
-            vs[a] += f[a] * (h * im[a]);
-            ws[a] += t[a] * (h * ii[a]);
-        }
+        let (vs, ws, _, _) = scalar(0.0);
         let (mut vv, mut wv) = (v0.clone(), w0.clone());
-        unsafe { kick(&f, &t, &im, &ii, &mut vv, &mut wv, h) };
+        assert_eq!(unsafe { kick(&f, &t, &im, &ii, &mut vv, &mut wv, h) }, head);
         assert_eq!((bits(&vv), bits(&wv)), (bits(&vs), bits(&ws)));
     }
 }

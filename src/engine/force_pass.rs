@@ -129,13 +129,15 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     if inp.vector && vector_walls::<M>(props, inp, geom, pass, out) {
         return;
     }
-    for i in lo..hi {
+    let mut wall_contacts = |i: usize| {
         let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
         let (vi, wi) = (inp.vel[i], inp.omega[i]);
         let wp = props.wall(inp.material[i] as usize);
         let mut f = DVec3::ZERO;
         let mut t = DVec3::ZERO;
+        let mut touched = false;
         pass.for_each_contact(geom, i, xi, ri, |touch, hist| {
+            touched = true;
             let kin = ContactKinematics {
                 n: touch.normal,
                 delta: touch.overlap,
@@ -151,8 +153,17 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
             f += r.force_i;
             t += r.torque_i;
         });
-        out.force[i - lo] += f;
-        out.torque[i - lo] += t;
+        // only spheres in contact (a sum of no contacts, + 0, would turn a -0 force into +0
+        // where the vector path leaves it)
+        if touched {
+            out.force[i - lo] += f;
+            out.torque[i - lo] += t;
+        }
+    };
+    // only the particles that can touch a wall, as in the vector path
+    match geom.reachable(lo, hi) {
+        Some(reach) => reach.iter().for_each(|&i| wall_contacts(i as usize)),
+        _ => (lo..hi).for_each(wall_contacts),
     }
 }
 
@@ -325,17 +336,19 @@ fn vector_walls<M: ContactLaw>(
             // SAFETY: as above
             unsafe { *(&mut c.hist as *mut HistOf<M> as *mut [f64; 3]) = h };
         }
+        // the queue is in particle order: one sum per sphere in contact
         let mut k = 0;
-        for i in lo..hi {
+        while k < q.particle.len() {
+            let i = q.particle[k];
             let mut f = DVec3::ZERO;
             let mut t = DVec3::ZERO;
-            while k < q.particle.len() && q.particle[k] as usize == i {
+            while k < q.particle.len() && q.particle[k] == i {
                 f += DVec3::new(q.force[0][k], q.force[1][k], q.force[2][k]);
                 t += DVec3::new(q.torque[0][k], q.torque[1][k], q.torque[2][k]);
                 k += 1;
             }
-            out.force[i - lo] += f;
-            out.torque[i - lo] += t;
+            out.force[i as usize - lo] += f;
+            out.torque[i as usize - lo] += t;
         }
         true
     }

@@ -115,6 +115,8 @@ fn kick_drift_range(
     dt: f64,
     lim2: f64,
 ) -> bool {
+    // the vector loop takes the spheres eight at a time, this loop the rest
+    let (mut done, mut moved) = (0, false);
     #[cfg(target_arch = "x86_64")]
     if k.vector {
         let n = vel.len();
@@ -122,18 +124,16 @@ fn kick_drift_range(
         let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
         let (pos, built) = (&mut pos[..n], &built[lo..lo + n]);
         // SAFETY: `vector` only after the CPU check; every slice is n long
-        return unsafe {
+        (done, moved) = unsafe {
             super::avx512_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
         };
     }
-    let mut moved = false;
-    for (a, ((v, w), x)) in vel
+    let rest = vel[done..]
         .iter_mut()
-        .zip(omega.iter_mut())
-        .zip(pos.iter_mut())
-        .enumerate()
-    {
-        let i = lo + a;
+        .zip(&mut omega[done..])
+        .zip(&mut pos[done..]);
+    for (a, ((v, w), x)) in rest.enumerate() {
+        let i = lo + done + a;
         *v += k.force[i] * (h * k.inv_mass[i]);
         *w += k.torque[i] * (h * k.inv_inertia[i]);
         *x += *v * dt;
@@ -144,17 +144,18 @@ fn kick_drift_range(
 
 /// Half kick of spheres `lo..lo + vel.len()`.
 fn kick_range(k: &KickInput<'_>, lo: usize, vel: &mut [DVec3], omega: &mut [DVec3], h: f64) {
+    // the vector loop takes the spheres eight at a time, this loop the rest
+    let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if k.vector {
         let n = vel.len();
         let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
         let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
         // SAFETY: `vector` only after the CPU check; every slice is n long
-        unsafe { super::avx512_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
-        return;
+        done = unsafe { super::avx512_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
     }
-    for (a, (v, w)) in vel.iter_mut().zip(omega.iter_mut()).enumerate() {
-        let i = lo + a;
+    for (a, (v, w)) in vel[done..].iter_mut().zip(&mut omega[done..]).enumerate() {
+        let i = lo + done + a;
         *v += k.force[i] * (h * k.inv_mass[i]);
         *w += k.torque[i] * (h * k.inv_inertia[i]);
     }
