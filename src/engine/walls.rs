@@ -3,7 +3,7 @@
 //! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
 
 use crate::geometry::closest::{closest_point_on_triangle, Feature};
-use crate::geometry::contact::{face_depth, sphere_mesh_contacts_in_faces, FacePlane, WallHit};
+use crate::geometry::contact::{face_depth, sphere_mesh_contacts_in_faces, WallHit};
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::tri_grid::{TriRef, TriangleGrid};
 use glam::DVec3;
@@ -49,9 +49,8 @@ pub struct WallSet<H: Copy + Default> {
     pub planes: Vec<Plane>,
     cand_row: Vec<u32>,
     cand: Vec<TriRef>,
-    /// per candidate: its plane, if the centre's projection stays inside the triangle until the
-    /// next rebuild
-    cand_in_face: Vec<Option<FacePlane>>,
+    /// per candidate: the centre's projection stays inside the triangle until the next rebuild
+    cand_in_face: Vec<bool>,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
@@ -178,7 +177,7 @@ impl<H: Copy + Default> WallSet<H> {
                         self.cand.push(*t);
                         let deep = feature == Feature::Face
                             && face_depth(*p, a, b, c, m.normals[tri]) > skin;
-                        self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                        self.cand_in_face.push(deep);
                     }
                 }
                 self.cand_row.push(self.cand.len() as u32);
@@ -272,7 +271,7 @@ pub struct WallGeom<'a> {
     planes: &'a [Plane],
     cand_row: &'a [u32],
     cand: &'a [TriRef],
-    cand_in_face: &'a [Option<FacePlane>],
+    cand_in_face: &'a [bool],
     with_cand: &'a [u32],
 }
 
@@ -349,27 +348,7 @@ impl<H: Copy + Default> WallPass<'_, H> {
         let prev = &self.prev[prev_start..prev_end];
         if g.has_grid {
             let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
-            let single = if e == s + 1 { g.cand_in_face[s] } else { None };
-            if let Some(plane) = single {
-                // one candidate, deep in its face (the common case at a wall): a plane contact,
-                // as sphere_mesh_contacts_in_faces would find it, without its set-up
-                let t = g.cand[s];
-                let (m, tri) = (t.mesh as usize, t.tri as usize);
-                if let (true, Some((normal, overlap))) =
-                    (g.mesh_active[m], plane.contact(center, radius))
-                {
-                    let key = g.group_offset[m] + g.meshes[m].face_group[tri];
-                    touches(
-                        WallTouch {
-                            key,
-                            normal,
-                            overlap,
-                        },
-                        self.out,
-                        prev,
-                    );
-                }
-            } else if s < e {
+            if s < e {
                 let (cand, in_face) = (&g.cand[s..e], &g.cand_in_face[s..e]);
                 sphere_mesh_contacts_in_faces(center, radius, g.meshes, cand, in_face, self.hits);
                 for h in self.hits.iter() {
@@ -532,7 +511,7 @@ mod tests {
             .collect();
         assert_eq!(geom.reachable(lo, hi), Some(&part[..]));
         // most kept candidates are deep in a face: their contacts are plane contacts
-        let in_face = geom.cand_in_face.iter().filter(|f| f.is_some()).count();
+        let in_face = geom.cand_in_face.iter().filter(|&&f| f).count();
         assert!(
             2 * in_face > geom.cand.len() && in_face < geom.cand.len(),
             "{in_face} of {} candidates in a face",

@@ -84,55 +84,18 @@ pub fn face_depth(p: DVec3, a: DVec3, b: DVec3, c: DVec3, n: DVec3) -> f64 {
     edge(a, b).min(edge(b, c)).min(edge(c, a))
 }
 
-/// The plane of a triangle whose face region holds a sphere centre's projection: unit normal
-/// n (`TriMesh::normals`) and offset n . a (m), for [`sphere_mesh_contacts_in_faces`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FacePlane {
-    pub normal: DVec3,
-    pub offset: f64,
-}
-
-impl FacePlane {
-    pub fn of(m: &TriMesh, t: usize) -> Self {
-        let n = m.normals[t];
-        FacePlane {
-            normal: n,
-            offset: n.dot(m.vertices[m.triangles[t][0] as usize]),
-        }
-    }
-
-    /// The contact of a sphere whose centre projects inside the face: with the signed distance
-    /// s = n . c - offset (m), `Some((normal, overlap))` if |s| < radius (strict), the normal
-    /// sign(s) n from the wall to the centre (n if |s| <= 1e-12 radius), overlap radius - |s|.
-    #[inline]
-    pub fn contact(&self, center: DVec3, radius: f64) -> Option<(DVec3, f64)> {
-        let s = self.normal.dot(center) - self.offset;
-        let d = s.abs();
-        // NaN (a centre gone non-finite) is no contact, as in the general test
-        if d >= radius || d.is_nan() {
-            return None;
-        }
-        let n = self.normal;
-        let normal = if s > 0.0 || d <= 1e-12 * radius {
-            n
-        } else {
-            -n
-        };
-        Some((normal, radius - d))
-    }
-}
-
-/// [`sphere_mesh_contacts`], where `in_face[k] = Some(plane)` promises that the centre's
-/// projection onto candidate k's plane lies strictly inside that triangle (the caller knows it
-/// from [`face_depth`] and a bound on the motion since): its closest point is then the
-/// projection (a `Face` hit, [`FacePlane::contact`]), found from the plane alone. Candidates
-/// past the end of `in_face` (an empty slice: all) take the general closest-point test.
+/// [`sphere_mesh_contacts`], where `in_face[k]` true promises that the centre's projection
+/// onto candidate k's plane lies strictly inside that triangle (the caller knows it from
+/// [`face_depth`] and a bound on the motion since): its closest point is then the projection
+/// (a `Face` hit), found from the signed plane distance s = (c - a) . n alone, point c - s n,
+/// normal sign(s) n (n if |s| <= 1e-12 radius), overlap radius - |s|. Candidates past the end
+/// of `in_face` (an empty slice: all) take the general closest-point test.
 pub fn sphere_mesh_contacts_in_faces(
     center: DVec3,
     radius: f64,
     meshes: &[TriMesh],
     candidates: &[TriRef],
-    in_face: &[Option<FacePlane>],
+    in_face: &[bool],
     out: &mut Vec<WallHit>,
 ) {
     out.clear();
@@ -147,27 +110,30 @@ pub fn sphere_mesh_contacts_in_faces(
         if t >= m.triangles.len() {
             continue;
         }
-        if let Some(Some(plane)) = in_face.get(k) {
-            if let Some((normal, overlap)) = plane.contact(center, radius) {
-                out.push(WallHit {
-                    mesh: r.mesh,
-                    tri: r.tri,
-                    group: m.face_group[t],
-                    point: center - (radius - overlap) * normal,
-                    normal,
-                    overlap,
-                    feature: Feature::Face,
-                });
-            }
-            continue;
-        }
+        let a = m.vertices[m.triangles[t][0] as usize];
+        let n = m.normals[t];
         // quick reject: farther from the triangle's plane than the radius means farther from
         // the triangle too (exact, no contact is lost)
-        if (center - m.vertices[m.triangles[t][0] as usize])
-            .dot(m.normals[t])
-            .abs()
-            >= radius
-        {
+        let s = (center - a).dot(n);
+        if s.abs() >= radius {
+            continue;
+        }
+        if in_face.get(k) == Some(&true) {
+            let d = s.abs();
+            let normal = if s > 0.0 || d <= 1e-12 * radius {
+                n
+            } else {
+                -n
+            };
+            out.push(WallHit {
+                mesh: r.mesh,
+                tri: r.tri,
+                group: m.face_group[t],
+                point: center - s * n,
+                normal,
+                overlap: radius - d,
+                feature: Feature::Face,
+            });
             continue;
         }
         let [a, b, c] = m.triangle(t);
@@ -499,13 +465,12 @@ mod tests {
                 rng.gen_range(-1.4..1.4),
                 rng.gen_range(-1.4..1.4),
             );
-            let in_face: Vec<Option<FacePlane>> = refs
+            let in_face: Vec<bool> = refs
                 .iter()
                 .map(|t| {
                     let tri = t.tri as usize;
                     let [a, b, q] = m[0].triangle(tri);
-                    let inside = face_depth(c, a, b, q, m[0].normals[tri]) > 0.0;
-                    inside.then(|| FacePlane::of(&m[0], tri))
+                    face_depth(c, a, b, q, m[0].normals[tri]) > 0.0
                 })
                 .collect();
             sphere_mesh_contacts(c, r, &m, &refs, &mut general);
@@ -516,7 +481,7 @@ mod tests {
                 assert!((g.overlap - f.overlap).abs() <= 1e-14, "{g:?} {f:?}");
                 assert!((g.normal - f.normal).length() <= 1e-12, "{g:?} {f:?}");
                 assert!((g.point - f.point).length() <= 1e-14, "{g:?} {f:?}");
-                marked += in_face[f.tri as usize].is_some() as usize;
+                marked += in_face[f.tri as usize] as usize;
             }
             hits += fast.len();
         }
