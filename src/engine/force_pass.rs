@@ -187,9 +187,6 @@ fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
         }
         let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
         let mat_i = inp.material[i] as usize;
-        // the row's own forces summed here, added to particle i at the row's end (the
-        // vector kernel does the same, see `RowSum`)
-        let (mut fi, mut ti, mut touched) = (DVec3::ZERO, DVec3::ZERO, false);
         for k in s..e {
             let j = rows.nbr[k] as usize;
             let d = xi - inp.pos[j];
@@ -219,9 +216,8 @@ fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
             };
             let pp = props.pair(mat_i, inp.material[j] as usize);
             let r = law.contact(pp, &kin, hist, dt);
-            fi += r.force_i;
-            ti += r.torque_i;
-            touched = true;
+            out.force[i - lo] += r.force_i;
+            out.torque[i - lo] += r.torque_i;
             if SPILL && j >= hi {
                 let s = j - hi;
                 out.spill_force[s] -= r.force_i;
@@ -231,10 +227,6 @@ fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
                 out.force[j - lo] -= r.force_i;
                 out.torque[j - lo] += r.torque_j;
             }
-        }
-        if touched {
-            out.force[i - lo] += fi;
-            out.torque[i - lo] += ti;
         }
     }
 }
