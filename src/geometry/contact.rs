@@ -72,37 +72,11 @@ pub fn sphere_mesh_contacts(
     candidates: &[TriRef],
     out: &mut Vec<WallHit>,
 ) {
-    sphere_mesh_contacts_in_faces(center, radius, meshes, candidates, &[], out);
-}
-
-/// In-plane distance (m) from the projection of `p` onto the plane of triangle (a, b, c) to
-/// the nearest of its three edge lines: positive when the projection lies inside the triangle,
-/// negative outside. `n` is the unit normal (b - a) x (c - a) / |...| (`TriMesh::normals`).
-/// Edge (s, t): ((t - s) x (p - s)) . n / |t - s|.
-pub fn face_depth(p: DVec3, a: DVec3, b: DVec3, c: DVec3, n: DVec3) -> f64 {
-    let edge = |s: DVec3, t: DVec3| (t - s).cross(p - s).dot(n) / (t - s).length();
-    edge(a, b).min(edge(b, c)).min(edge(c, a))
-}
-
-/// [`sphere_mesh_contacts`], where `in_face[k]` true promises that the centre's projection
-/// onto candidate k's plane lies strictly inside that triangle (the caller knows it from
-/// [`face_depth`] and a bound on the motion since): its closest point is then the projection
-/// (a `Face` hit), found from the signed plane distance s = (c - a) . n alone, point c - s n,
-/// normal sign(s) n (n if |s| <= 1e-12 radius), overlap radius - |s|. Candidates past the end
-/// of `in_face` (an empty slice: all) take the general closest-point test.
-pub fn sphere_mesh_contacts_in_faces(
-    center: DVec3,
-    radius: f64,
-    meshes: &[TriMesh],
-    candidates: &[TriRef],
-    in_face: &[bool],
-    out: &mut Vec<WallHit>,
-) {
     out.clear();
     if !(radius.is_finite() && radius > 0.0 && center.is_finite()) {
         return;
     }
-    for (k, &r) in candidates.iter().enumerate() {
+    for &r in candidates {
         let Some(m) = meshes.get(r.mesh as usize) else {
             continue;
         };
@@ -110,33 +84,12 @@ pub fn sphere_mesh_contacts_in_faces(
         if t >= m.triangles.len() {
             continue;
         }
-        let a = m.vertices[m.triangles[t][0] as usize];
-        let n = m.normals[t];
+        let [a, b, c] = m.triangle(t);
         // quick reject: farther from the triangle's plane than the radius means farther from
         // the triangle too (exact, no contact is lost)
-        let s = (center - a).dot(n);
-        if s.abs() >= radius {
+        if (center - a).dot(m.normals[t]).abs() >= radius {
             continue;
         }
-        if in_face.get(k) == Some(&true) {
-            let d = s.abs();
-            let normal = if s > 0.0 || d <= 1e-12 * radius {
-                n
-            } else {
-                -n
-            };
-            out.push(WallHit {
-                mesh: r.mesh,
-                tri: r.tri,
-                group: m.face_group[t],
-                point: center - s * n,
-                normal,
-                overlap: radius - d,
-                feature: Feature::Face,
-            });
-            continue;
-        }
-        let [a, b, c] = m.triangle(t);
         let (q, feature) = closest_point_on_triangle(center, a, b, c);
         let d = center.distance(q);
         if d < radius {
@@ -434,58 +387,6 @@ mod tests {
             assert!((out[0].overlap - (r - c.z.abs())).abs() < 1e-12);
             assert!((out[0].point - v(c.x, c.y, 0.0)).length() < 1e-12);
         }
-    }
-
-    #[test]
-    fn face_depth_is_the_distance_to_the_nearest_edge_line_inside() {
-        let (a, b, c) = (v(0., 0., 0.), v(4., 0., 0.), v(0., 3., 0.));
-        let n = DVec3::Z;
-        // inside: nearest edge is y = 0 at 0.5 (the others: x = 0 at 1, hypotenuse at 1.6)
-        assert!((face_depth(v(1.0, 0.5, 7.0), a, b, c, n) - 0.5).abs() < 1e-15);
-        assert!((face_depth(v(1.0, 1.0, -2.0), a, b, c, n) - 1.0).abs() < 1e-15);
-        // outside: negative, the distance beyond the edge line
-        assert!((face_depth(v(1.0, -0.25, 0.0), a, b, c, n) + 0.25).abs() < 1e-15);
-        assert!(face_depth(v(3.0, 3.0, 0.0), a, b, c, n) < 0.0);
-    }
-
-    /// Candidates marked as in their face (from `face_depth` > 0 at the centre) give the same
-    /// contacts as the general test, in the same order, up to round-off; on a cube, whose edges
-    /// and corners put the other candidates through the general test beside them.
-    #[test]
-    fn contacts_in_faces_match_the_general_test() {
-        let m = [cube(3)];
-        let refs = all_refs(&m);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let (mut general, mut fast) = (Vec::new(), Vec::new());
-        let (mut marked, mut hits) = (0, 0);
-        for _ in 0..4000 {
-            let r = rng.gen_range(0.05..0.3);
-            let c = v(
-                rng.gen_range(-1.4..1.4),
-                rng.gen_range(-1.4..1.4),
-                rng.gen_range(-1.4..1.4),
-            );
-            let in_face: Vec<bool> = refs
-                .iter()
-                .map(|t| {
-                    let tri = t.tri as usize;
-                    let [a, b, q] = m[0].triangle(tri);
-                    face_depth(c, a, b, q, m[0].normals[tri]) > 0.0
-                })
-                .collect();
-            sphere_mesh_contacts(c, r, &m, &refs, &mut general);
-            sphere_mesh_contacts_in_faces(c, r, &m, &refs, &in_face, &mut fast);
-            assert_eq!(general.len(), fast.len(), "{c:?} {r}");
-            for (g, f) in general.iter().zip(&fast) {
-                assert_eq!((g.mesh, g.tri, g.feature), (f.mesh, f.tri, f.feature));
-                assert!((g.overlap - f.overlap).abs() <= 1e-14, "{g:?} {f:?}");
-                assert!((g.normal - f.normal).length() <= 1e-12, "{g:?} {f:?}");
-                assert!((g.point - f.point).length() <= 1e-14, "{g:?} {f:?}");
-                marked += in_face[f.tri as usize] as usize;
-            }
-            hits += fast.len();
-        }
-        assert!(marked > hits / 2 && hits > 1000, "{marked} of {hits}");
     }
 
     #[test]
