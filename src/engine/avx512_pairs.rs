@@ -117,7 +117,6 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         d: [[0.0; QUEUE_CAP]; 3],
     };
     let single = LawConsts::of(props.pair(0, 0));
-    let mut row_sum = RowSum::default();
     let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     let zero = _mm512_setzero_pd();
     // the entries of the range eight at a time, across row ends (a branch per row end would
@@ -170,22 +169,12 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         }
         q.len += touch.count_ones() as usize;
         if q.len >= QUEUE {
-            evaluate::<KEEP_ATTRACTIVE, SPILL>(
-                &q,
-                &single,
-                props,
-                inp,
-                hist,
-                out,
-                hi,
-                &mut row_sum,
-            );
+            evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
             q.len = 0;
         }
         k += LANES;
     }
-    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi, &mut row_sum);
-    row_sum.store(out);
+    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
 }
 
 /// Bit l of the index set bits 3l, 3l + 1, 3l + 2: a mask over 8 entries of 3 f64 each.
@@ -219,7 +208,6 @@ struct Lanes {
     tj: [[f64; LANES]; 3],
 }
 
-#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f,avx512vl")]
 unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
     q: &Queue,
@@ -229,7 +217,6 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
     hist: *mut f64,
     out: &mut PassOutput<'_>,
     hi: usize,
-    row_sum: &mut RowSum,
 ) {
     let new_lanes = || Lanes {
         f: [[0.0; LANES]; 3],
@@ -255,57 +242,14 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
             let c2 = c + LANES;
             contact_lanes::<KEEP_ATTRACTIVE>(q, c2, mask_of(m2), single, props, inp, hist, &mut b);
         }
-        add_lanes::<SPILL>(q, c, m, &a, out, hi, row_sum);
-        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi, row_sum);
+        add_lanes::<SPILL>(q, c, m, &a, out, hi);
+        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
         c += 2 * LANES;
     }
 }
 
-/// The force and torque of a row's particle while its row's contacts are added, held in
-/// registers from the row's first contact to its last and stored then. The same additions in
-/// the same order as adding each contact in memory (no other contact of the pass touches the
-/// row's particle in between: its entries are contiguous and never have j = i), so the same
-/// bits; it takes the store of one addition out of the next one's way.
-pub(super) struct RowSum {
-    i: usize,
-    f: DVec3,
-    t: DVec3,
-}
-
-impl Default for RowSum {
-    fn default() -> Self {
-        RowSum {
-            i: usize::MAX,
-            f: DVec3::ZERO,
-            t: DVec3::ZERO,
-        }
-    }
-}
-
-impl RowSum {
-    /// Stores the held force and torque (if any) and holds those of particle `i`.
-    #[inline]
-    fn switch_to(&mut self, i: usize, out: &mut PassOutput<'_>) {
-        self.store(out);
-        self.i = i;
-        self.f = out.force[i - out.lo];
-        self.t = out.torque[i - out.lo];
-    }
-
-    /// Stores the held force and torque, if any.
-    #[inline]
-    fn store(&mut self, out: &mut PassOutput<'_>) {
-        if self.i != usize::MAX {
-            out.force[self.i - out.lo] = self.f;
-            out.torque[self.i - out.lo] = self.t;
-        }
-        self.i = usize::MAX;
-    }
-}
-
 /// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
-/// particles in queue order: to the j particles in memory, to the row's particle i in
-/// `row_sum`.
+/// particles, in queue order.
 #[inline]
 fn add_lanes<const SPILL: bool>(
     q: &Queue,
@@ -314,7 +258,6 @@ fn add_lanes<const SPILL: bool>(
     lanes: &Lanes,
     out: &mut PassOutput<'_>,
     hi: usize,
-    row_sum: &mut RowSum,
 ) {
     let lo = out.lo;
     for l in 0..m {
@@ -323,11 +266,8 @@ fn add_lanes<const SPILL: bool>(
         let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
         let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
         let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
-        if i != row_sum.i {
-            row_sum.switch_to(i, out);
-        }
-        row_sum.f += f;
-        row_sum.t += ti;
+        out.force[i - lo] += f;
+        out.torque[i - lo] += ti;
         if SPILL && j >= hi {
             let s = j - hi;
             out.spill_force[s] -= f;
