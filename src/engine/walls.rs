@@ -3,7 +3,7 @@
 //! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
 
 use crate::geometry::closest::closest_point_on_triangle;
-use crate::geometry::contact::{sphere_mesh_contacts, sphere_triangle_hit, WallHit};
+use crate::geometry::contact::{sphere_mesh_contacts, WallHit};
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::tri_grid::{TriRef, TriangleGrid};
 use glam::DVec3;
@@ -49,9 +49,6 @@ pub struct WallSet<H: Copy + Default> {
     pub planes: Vec<Plane>,
     cand_row: Vec<u32>,
     cand: Vec<TriRef>,
-    /// per candidate: its corners and unit normal, copied from the mesh (one contiguous read
-    /// instead of four through the mesh's indices)
-    cand_tri: Vec<[DVec3; 4]>,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
@@ -98,7 +95,6 @@ impl<H: Copy + Default> WallSet<H> {
             planes,
             cand_row: vec![0],
             cand: Vec::new(),
-            cand_tri: Vec::new(),
             with_cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
@@ -151,7 +147,6 @@ impl<H: Copy + Default> WallSet<H> {
     ) {
         self.cand_row.clear();
         self.cand.clear();
-        self.cand_tri.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
             let meshes = &self.meshes;
@@ -167,16 +162,12 @@ impl<H: Copy + Default> WallSet<H> {
                 // the centre moves less than skin/2, and its distance to a triangle changes no
                 // more than that, so a triangle left out cannot be touched: the contacts (and
                 // their order, fixed by the narrow phase's sort) are the same.
-                for t in &self.query {
+                self.cand.extend(self.query.iter().copied().filter(|t| {
                     let m = &meshes[t.mesh as usize];
-                    let tri = t.tri as usize;
-                    let [a, b, c] = m.triangle(tri);
+                    let [a, b, c] = m.triangle(t.tri as usize);
                     let q = closest_point_on_triangle(*p, a, b, c).0;
-                    if p.distance_squared(q) < reach * reach {
-                        self.cand.push(*t);
-                        self.cand_tri.push([a, b, c, m.normals[tri]]);
-                    }
-                }
+                    p.distance_squared(q) < reach * reach
+                }));
                 self.cand_row.push(self.cand.len() as u32);
             }
         } else {
@@ -233,7 +224,6 @@ impl<H: Copy + Default> WallSet<H> {
             planes: &self.planes,
             cand_row: &self.cand_row,
             cand: &self.cand,
-            cand_tri: &self.cand_tri,
             with_cand: &self.with_cand,
         };
         let a = WallPass {
@@ -268,7 +258,6 @@ pub struct WallGeom<'a> {
     planes: &'a [Plane],
     cand_row: &'a [u32],
     cand: &'a [TriRef],
-    cand_tri: &'a [[DVec3; 4]],
     with_cand: &'a [u32],
 }
 
@@ -345,26 +334,7 @@ impl<H: Copy + Default> WallPass<'_, H> {
         let prev = &self.prev[prev_start..prev_end];
         if g.has_grid {
             let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
-            if e == s + 1 {
-                // one candidate (the common case at a wall): sphere_mesh_contacts' test of one
-                // triangle, which needs no de-duplication, on the copied corners
-                let t = g.cand[s];
-                let m = t.mesh as usize;
-                let valid = radius.is_finite() && radius > 0.0 && center.is_finite();
-                if let (true, true, Some(h)) = (
-                    valid,
-                    g.mesh_active[m],
-                    sphere_triangle_hit(center, radius, g.cand_tri[s]),
-                ) {
-                    let group = g.meshes[m].face_group[t.tri as usize];
-                    let t = WallTouch {
-                        key: g.group_offset[m] + group,
-                        normal: h.normal,
-                        overlap: h.overlap,
-                    };
-                    touches(t, self.out, prev);
-                }
-            } else if s < e {
+            if s < e {
                 sphere_mesh_contacts(center, radius, g.meshes, &g.cand[s..e], self.hits);
                 for h in self.hits.iter() {
                     if !g.mesh_active[h.mesh as usize] {

@@ -61,49 +61,6 @@ fn closest_on(m: &TriMesh, t: u32, p: DVec3) -> DVec3 {
     closest_point_on_triangle(p, a, b, c).0
 }
 
-/// A sphere's contact with one triangle, before the de-duplication across triangles.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TriangleHit {
-    /// closest point on the triangle, m
-    pub point: DVec3,
-    /// unit, from `point` to the centre (the triangle's normal if the centre is on it)
-    pub normal: DVec3,
-    /// radius - distance, m
-    pub overlap: f64,
-    pub feature: Feature,
-}
-
-/// The contact of the sphere (`center`, `radius` in m) with the triangle `[a, b, c, n]` (corners
-/// and unit normal, as `TriMesh::triangle` and `TriMesh::normals` give them), if the distance
-/// to the closest point q is below the radius (strict): normal (center - q) / |center - q|
-/// (n when the distance is below 1e-12 radius), overlap radius - |center - q|. The radius must
-/// be finite and positive.
-#[inline]
-pub fn sphere_triangle_hit(center: DVec3, radius: f64, tri: [DVec3; 4]) -> Option<TriangleHit> {
-    let [a, b, c, n] = tri;
-    // quick reject: farther from the triangle's plane than the radius means farther from
-    // the triangle too (exact, no contact is lost)
-    if (center - a).dot(n).abs() >= radius {
-        return None;
-    }
-    let (q, feature) = closest_point_on_triangle(center, a, b, c);
-    let d = center.distance(q);
-    if d >= radius || d.is_nan() {
-        return None;
-    }
-    let normal = if d > 1e-12 * radius {
-        (center - q) / d
-    } else {
-        n
-    };
-    Some(TriangleHit {
-        point: q,
-        normal,
-        overlap: radius - d,
-        feature,
-    })
-}
-
 /// Contacts of the sphere (`center`, `radius` in m) with the candidate triangles (e.g. from
 /// `TriangleGrid::query`), de-duplicated by the rule in the module doc. `out` is cleared and
 /// filled; no other allocation. A contact needs distance < radius (strict). Candidates with
@@ -128,15 +85,27 @@ pub fn sphere_mesh_contacts(
             continue;
         }
         let [a, b, c] = m.triangle(t);
-        if let Some(h) = sphere_triangle_hit(center, radius, [a, b, c, m.normals[t]]) {
+        // quick reject: farther from the triangle's plane than the radius means farther from
+        // the triangle too (exact, no contact is lost)
+        if (center - a).dot(m.normals[t]).abs() >= radius {
+            continue;
+        }
+        let (q, feature) = closest_point_on_triangle(center, a, b, c);
+        let d = center.distance(q);
+        if d < radius {
+            let normal = if d > 1e-12 * radius {
+                (center - q) / d
+            } else {
+                m.normals[t]
+            };
             out.push(WallHit {
                 mesh: r.mesh,
                 tri: r.tri,
                 group: m.face_group[t],
-                point: h.point,
-                normal: h.normal,
-                overlap: h.overlap,
-                feature: h.feature,
+                point: q,
+                normal,
+                overlap: radius - d,
+                feature,
             });
         }
     }
