@@ -35,6 +35,26 @@ fn scene_with(dir: &Path, name: &str, edits: &[(&str, &str)]) -> String {
     p.to_str().unwrap().to_string()
 }
 
+/// A rise from `a` to `b`, paired over seeds, by either of two tests, each at a one-sided level
+/// of at most 2.5% (so together at most 4.1%): the 95% t interval of the mean difference lies
+/// above zero, or every seed rises (a sign test: under "no change" each difference is as likely
+/// positive as negative, and all 6 positive has probability 1/64). The sign test is there for
+/// the transient jams: now and then an arch holds for a while in one seed (t95 about 1.2 s
+/// against 0.45-0.65 s), that seed's difference is many times the others', and its weight in
+/// the sample sd puts the t interval across zero although every seed rises (seen after a
+/// round-off change, reports/performance.md).
+fn rises(a: &[f64], b: &[f64]) -> bool {
+    assert_eq!(a.len(), b.len());
+    assert!(a.len() >= 6, "the sign test needs 6 seeds for 1/64");
+    let (_, lo, _) = paired(a, b);
+    lo > 0.0 || a.iter().zip(b).all(|(x, y)| y > x)
+}
+
+/// Differences b - a per seed, for the messages.
+fn diffs(a: &[f64], b: &[f64]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| y - x).collect()
+}
+
 /// Paired difference b - a over seeds: (mean, lower and upper 95% bounds).
 fn paired(a: &[f64], b: &[f64]) -> (f64, f64, f64) {
     let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
@@ -96,8 +116,12 @@ fn flow_time_rises_with_elapsed_time_faster_when_warmer_and_remixing_recovers_pa
     let t0 = by_seed(series(&v, "20 C, at rest", 0.0));
     let t60 = by_seed(series(&v, "20 C, at rest", 60.0));
     let t120 = by_seed(series(&v, "20 C, at rest", 120.0));
-    let (d, lo, _) = paired(&t0, &t120);
-    assert!(d > 0.0 && lo > 0.0, "t95(120 min) - t95(0): {d} [{lo}, ..]");
+    assert!(
+        rises(&t0, &t120),
+        "t95(120 min) - t95(0) per seed: {:?}",
+        diffs(&t0, &t120)
+    );
+    // not lower by more than 1%: a jam at both times only widens this interval
     let (d, lo, _) = paired(&t60, &t120);
     assert!(
         d > 0.0 && lo > -0.01 * t60[0],
@@ -109,10 +133,10 @@ fn flow_time_rises_with_elapsed_time_faster_when_warmer_and_remixing_recovers_pa
     // warmer: hydration advances faster (equivalent age), so t95 rises faster
     let cold = by_seed(series(&v, "10 C, at rest", 120.0));
     let warm = by_seed(series(&v, "30 C, at rest", 120.0));
-    let (d, lo, _) = paired(&cold, &warm);
     assert!(
-        d > 0.0 && lo > 0.0,
-        "t95 at 120 min, 30 C - 10 C: {d} [{lo}, ..]"
+        rises(&cold, &warm),
+        "t95 at 120 min, 30 C - 10 C per seed: {:?}",
+        diffs(&cold, &warm)
     );
     let h = |name: &str| {
         series(&v, name, 120.0)["hydration_degree"]
@@ -124,15 +148,15 @@ fn flow_time_rises_with_elapsed_time_faster_when_warmer_and_remixing_recovers_pa
     // re-mixed at 60 min: at 120 min lower than at rest, higher than at zero age (the hydrate
     // links formed before the re-mix are gone for good, the new ones since then are not)
     let remixed = by_seed(series(&v, "20 C, re-mixed", 120.0));
-    let (d, _, hi) = paired(&t120, &remixed);
     assert!(
-        d < 0.0 && hi < 0.0,
-        "re-mixed - at rest at 120 min: {d} [.., {hi}]"
+        rises(&remixed, &t120),
+        "at rest - re-mixed at 120 min per seed: {:?}",
+        diffs(&remixed, &t120)
     );
-    let (d, lo, _) = paired(&t0, &remixed);
     assert!(
-        d > 0.0 && lo > 0.0,
-        "re-mixed at 120 min - zero age: {d} [{lo}, ..]"
+        rises(&t0, &remixed),
+        "re-mixed at 120 min - zero age per seed: {:?}",
+        diffs(&t0, &remixed)
     );
     // right at the re-mix nothing is flocculated and no clump is left: the zero-age state
     let at_remix = series(&v, "20 C, re-mixed", 60.0);

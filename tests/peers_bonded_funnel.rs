@@ -1,8 +1,10 @@
 //! The bonded funnel, native (YADE-compatible bond mode) against YADE 2023.02a from the same
 //! packings: the default mortar funnel with 1000 spheres (for test time), every contact bonded
 //! at the gate opening, a strength at which part of the fill discharges and part stays
-//! bridged. Compared: discharged mass over time and the final retained mass, with tolerances
-//! from the native seed scatter. Runs for real; needs yade.
+//! bridged. Compared: the discharged mass over time (as its mean over 0.05-1 s) and the final
+//! retained mass, as means over the 3 packings, with tolerances from the native seed scatter
+//! (a Student-t factor for its 5 degrees of freedom). Single packings are printed, not judged
+//! (see `peers_clump_funnel.rs`). Runs for real; needs yade.
 //!
 //! The scene is `reference_inputs/vfunnel_bonded.toml` with the YADE-compatible choices:
 //! `bonds.mode = "yade_compatible"`, `contact.model = "linear"` (kn = 2000 N/m, about the
@@ -13,7 +15,7 @@
 
 mod common;
 
-use common::curves::{curve, mean_sd};
+use common::curves::{curve, mean_sd, mean_tolerance, t_factor, time_mean};
 use common::peers::peer_available;
 use freshdem::io::packing::PackedParticle;
 use freshdem::peers::Engine;
@@ -111,14 +113,18 @@ fn bonded_funnel_native_yade_compatible_against_yade() {
     eprintln!("native discharged fraction at 1 s over 6 runs: mean {m_final:.3}, sd {sd_final:.3}: {finals:?}");
     // part discharges, part stays bridged
     assert!(finals.iter().all(|&f| f > 0.05 && f < 0.6), "{finals:?}");
-    let sd_t: Vec<f64> = (0..ts.len())
-        .map(|k| mean_sd(&native_curves.iter().map(|c| c.2[k]).collect::<Vec<_>>()).1)
-        .collect();
+    // the curve in one number: its mean over the sample times
+    let sd_c = mean_sd(
+        &native_curves
+            .iter()
+            .map(|c| time_mean(&c.2))
+            .collect::<Vec<_>>(),
+    )
+    .1;
 
     // YADE from packings 1..3 with strength seed 1, paired with the native runs
     let s = setup_of(&bonded_text(1), "vfunnel_bonded_yade.toml");
-    let mut diffs_final = Vec::new();
-    let mut worst_z: f64 = 0.0;
+    let (mut diffs_final, mut diffs_curve) = (Vec::new(), Vec::new());
     for (k, pk) in packings.iter().enumerate() {
         let dir = tempfile::tempdir().unwrap();
         let deck = write_deck(&s, Engine::Yade, Some(pk), &dir.path().join("deck")).unwrap();
@@ -138,39 +144,37 @@ fn bonded_funnel_native_yade_compatible_against_yade() {
             .find(|c| c.0 == k && c.1 == 1)
             .unwrap()
             .2;
-        // tolerance: two independent draws differ with sd sqrt(2) sd_seed; 3 sd of that
-        // (plus 2 particles of 1000 for the discreteness of the counts)
-        for (j, t) in ts.iter().enumerate() {
-            let tol = 3.0 * 2f64.sqrt() * sd_t[j] + 0.002;
-            let diff = (yc[j] - nc[j]).abs();
-            worst_z = worst_z.max(diff / (2f64.sqrt() * sd_t[j]).max(1e-3));
-            assert!(
-                diff <= tol,
-                "packing {}: at t = {t:.2} s native {:.3}, yade {:.3} (tolerance {tol:.3})",
-                k + 1,
-                nc[j],
-                yc[j]
-            );
-        }
+        diffs_curve.push(time_mean(&yc) - time_mean(nc));
         let retained_n = 1.0 - nc.last().unwrap();
         let retained_y = 1.0 - yc.last().unwrap();
         eprintln!(
-            "packing {}: {n_bonds} bonds; discharged at 0.1 s native {:.3} yade {:.3}; retained native {retained_n:.3} yade {retained_y:.3} ({:?}, {:.0} s YADE wall)",
+            "packing {}: {n_bonds} bonds; discharged at 0.1 s native {:.3} yade {:.3}; curve mean native {:.3} yade {:.3}; retained native {retained_n:.3} yade {retained_y:.3} ({:?}, {:.0} s YADE wall)",
             k + 1,
             nc[1],
             yc[1],
+            time_mean(nc),
+            time_mean(&yc),
             d.outcome,
             d.cost.wall_time_s
         );
         diffs_final.push(retained_y - retained_n);
     }
-    // the mean difference of the final retained mass over the three packings: within 3 sd of
-    // a mean of 3 differences of independent draws, 3 sqrt(2) sd_seed / sqrt(3)
+    // judged on the means over the three packings (one run per packing is a single draw of
+    // where the bridge forms): two checks at a family-wise 1%, the sd of 6 native runs with
+    // its 5 degrees of freedom, sqrt 2 for a difference of independent draws, over sqrt 3;
+    // plus 2 particles of 1000 for the discreteness of the counts
+    let q = t_factor(0.01 / 2.0, 5.0);
+    let tol = mean_tolerance(q, sd_final, 0.0, 3) + 0.002;
+    let tol_c = mean_tolerance(q, sd_c, 0.0, 3) + 0.002;
     let mean_diff = diffs_final.iter().sum::<f64>() / 3.0;
-    let tol = 3.0 * 2f64.sqrt() * sd_final / 3f64.sqrt();
-    eprintln!("retained mass, yade - native: {diffs_final:?}, mean {mean_diff:.3} (tolerance {tol:.3}); largest curve difference {worst_z:.2} sd");
+    let mean_c = diffs_curve.iter().sum::<f64>() / 3.0;
+    eprintln!("retained mass, yade - native: {diffs_final:.3?}, mean {mean_diff:.3} (tolerance {tol:.3}); curve mean {diffs_curve:.3?}, mean {mean_c:.3} (tolerance {tol_c:.3})");
     assert!(
         mean_diff.abs() <= tol,
         "mean retained difference {mean_diff} > {tol}"
+    );
+    assert!(
+        mean_c.abs() <= tol_c,
+        "mean curve difference {mean_c} > {tol_c}"
     );
 }

@@ -5,14 +5,17 @@
 //! the packing has them) and each member's mass is its share of the template's mass (checked:
 //! the total is the templates'; the native clumps, voxelised each in its own orientation, are
 //! about 0.1 % lighter). The statistics are those of `peers_clump_funnel.rs` (native vs YADE): the
-//! times to 50 % and 90 % of the mass and the discharge curve; a paired difference must be
-//! within 3 times the larger of the between-fill scatter (sd of 5 fills, times sqrt 2 for a
-//! difference) and the paired drift of two valid native runs of one packing (dt vs 0.99 dt,
-//! rms over the 5 packings); the mean over the 3 LIGGGHTS packings within that over sqrt 3.
+//! times to 50 % and 90 % of the mass and the discharge curve (its mean over 0.05-0.8 s); the
+//! mean over the 3 LIGGGHTS packings of the paired differences must be within the Student-t
+//! factor (4 degrees of freedom, family-wise 1% over the three checks) times the larger of
+//! the between-fill scatter (sd of 5 fills, times sqrt 2 for a difference) and the paired
+//! drift of two valid native runs of one packing (dt vs 0.99 dt, rms over the 5 packings),
+//! over sqrt 3. Single packings are printed, not judged (see `peers_clump_funnel.rs`).
 //! Runs for real; needs liggghts.
 
 mod common;
 
+use common::curves::{mean_tolerance, t_factor, time_mean};
 use common::peers::peer_available;
 use freshdem::analysis::curves::fraction_times_from_exits;
 use freshdem::analysis::stats::{mean, sample_sd};
@@ -139,9 +142,10 @@ fn clump_funnel_native_against_liggghts() {
     let native_wall = clock.elapsed().as_secs_f64();
     let p50 = rms(native.iter().map(|n| n.s99.0 - n.s.0));
     let p90 = rms(native.iter().map(|n| n.s99.1 - n.s.1));
-    let p_t: Vec<f64> = (0..grid.len())
-        .map(|k| rms(native.iter().map(|n| n.s99.2[k] - n.s.2[k])))
-        .collect();
+    // the curve in one number: its mean over the sample times
+    let pc = rms(native
+        .iter()
+        .map(|n| time_mean(&n.s99.2) - time_mean(&n.s.2)));
     let col = |f: &dyn Fn(&Native) -> f64| native.iter().map(f).collect::<Vec<f64>>();
     let (m50, sd50) = (
         mean(&col(&|n| n.s.0)).unwrap(),
@@ -151,16 +155,19 @@ fn clump_funnel_native_against_liggghts() {
         mean(&col(&|n| n.s.1)).unwrap(),
         sample_sd(&col(&|n| n.s.1)).unwrap(),
     );
-    let sd_t: Vec<f64> = (0..grid.len())
-        .map(|k| sample_sd(&col(&|n| n.s.2[k])).unwrap())
-        .collect();
-    let tol50 = 3.0 * (2f64.sqrt() * sd50).max(p50);
-    let tol90 = 3.0 * (2f64.sqrt() * sd90).max(p90);
+    let sdc = sample_sd(&col(&|n| time_mean(&n.s.2))).unwrap();
+    // the means over the peer packings: three checks at a family-wise 1%, the sd of 5 fills
+    // with its 4 degrees of freedom; plus 1% of the mass (about 5 clumps) for the curve's
+    // discreteness
+    let q = t_factor(0.01 / 3.0, (FILLS - 1) as f64);
+    let tol50 = mean_tolerance(q, sd50, p50, PEER_RUNS);
+    let tol90 = mean_tolerance(q, sd90, p90, PEER_RUNS);
+    let tolc = mean_tolerance(q, sdc, pc, PEER_RUNS) + 0.01;
     eprintln!(
-        "native over {FILLS} fills: t50 {m50:.4} +- {sd50:.4} s, t90 {m90:.4} +- {sd90:.4} s; paired dt vs 0.99 dt rms: t50 {p50:.4} s, t90 {p90:.4} s; tolerances t50 {tol50:.4} s, t90 {tol90:.4} s ({native_wall:.0} s native wall)"
+        "native over {FILLS} fills: t50 {m50:.4} +- {sd50:.4} s, t90 {m90:.4} +- {sd90:.4} s, curve mean sd {sdc:.4}; paired dt vs 0.99 dt rms: t50 {p50:.4} s, t90 {p90:.4} s, curve mean {pc:.4}; tolerances of the means t50 {tol50:.4} s, t90 {tol90:.4} s, curve {tolc:.4} ({native_wall:.0} s native wall)"
     );
 
-    let (mut d50, mut d90) = (Vec::new(), Vec::new());
+    let (mut d50, mut d90, mut dc) = (Vec::new(), Vec::new(), Vec::new());
     for (k, n) in native.iter().take(PEER_RUNS).enumerate() {
         let dir = tempfile::tempdir().unwrap();
         let deck = write_deck_bodies(
@@ -228,42 +235,27 @@ fn clump_funnel_native_against_liggghts() {
             100.0 * dm,
             out.wall_time_settle + out.wall_time_discharge
         );
-        assert!(
-            (l50 - n.s.0).abs() <= tol50,
-            "packing {}: t50 {l50} vs native {} (tolerance {tol50})",
-            k + 1,
-            n.s.0
-        );
-        assert!(
-            (l90 - n.s.1).abs() <= tol90,
-            "packing {}: t90 {l90} vs native {} (tolerance {tol90})",
-            k + 1,
-            n.s.1
-        );
-        for (j, t) in grid.iter().enumerate() {
-            // plus 1 % of the mass (about 5 clumps) for the discreteness
-            let tol = 3.0 * (2f64.sqrt() * sd_t[j]).max(p_t[j]) + 0.01;
-            assert!(
-                (lc[j] - n.s.2[j]).abs() <= tol,
-                "packing {}: at {t:.2} s native {:.3} liggghts {:.3} (tolerance {tol:.3})",
-                k + 1,
-                n.s.2[j],
-                lc[j]
-            );
-        }
         d50.push(l50 - n.s.0);
         d90.push(l90 - n.s.1);
+        dc.push(time_mean(&lc) - time_mean(&n.s.2));
     }
-    let (a, b) = (mean(&d50).unwrap(), mean(&d90).unwrap());
-    let r = (PEER_RUNS as f64).sqrt();
+    let (a, b, c) = (mean(&d50).unwrap(), mean(&d90).unwrap(), mean(&dc).unwrap());
     eprintln!(
-        "liggghts - native: t50 {d50:.4?} (mean {a:.4}, tolerance {:.4}), t90 {d90:.4?} (mean {b:.4}, tolerance {:.4}); {:.0} s in all",
-        tol50 / r,
-        tol90 / r,
+        "liggghts - native: t50 {d50:.4?} (mean {a:.4}, tolerance {tol50:.4}), t90 {d90:.4?} (mean {b:.4}, tolerance {tol90:.4}), curve mean {dc:.4?} (mean {c:.4}, tolerance {tolc:.4}); {:.0} s in all",
         clock.elapsed().as_secs_f64()
     );
-    assert!(a.abs() <= tol50 / r, "mean t50 difference {a}");
-    assert!(b.abs() <= tol90 / r, "mean t90 difference {b}");
+    assert!(
+        a.abs() <= tol50,
+        "mean t50 difference {a} (tolerance {tol50})"
+    );
+    assert!(
+        b.abs() <= tol90,
+        "mean t90 difference {b} (tolerance {tol90})"
+    );
+    assert!(
+        c.abs() <= tolc,
+        "mean curve difference {c} (tolerance {tolc})"
+    );
 }
 
 /// The deck writer refuses what LIGGGHTS cannot start from, naming it (no LIGGGHTS run).

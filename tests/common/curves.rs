@@ -42,3 +42,28 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
 pub fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
+
+/// Two-sided Student-t factor: a difference of zero mean exceeds `factor` times an sd
+/// estimated with `dof` degrees of freedom (from dof + 1 runs) with probability `alpha`
+/// (the quantile t_dof(1 - alpha / 2)). With 5 runs (4 degrees of freedom) 3 sd is exceeded
+/// about 4% of the time, not 0.3%: what a tolerance of "3 sd" from a handful of runs means.
+pub fn t_factor(alpha: f64, dof: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    StudentsT::new(0.0, 1.0, dof)
+        .expect("dof > 0")
+        .inverse_cdf(1.0 - alpha / 2.0)
+}
+
+/// Tolerance of the mean over `n` packings of paired differences (a peer's run and native's
+/// on the same packing): `factor` times the larger of sqrt(2) `sd_fill` (two independent
+/// draws of the fill scatter) and `pair_rms` (the drift of two valid runs of one packing),
+/// over sqrt(n).
+pub fn mean_tolerance(factor: f64, sd_fill: f64, pair_rms: f64, n: usize) -> f64 {
+    factor * (2f64.sqrt() * sd_fill).max(pair_rms) / (n as f64).sqrt()
+}
+
+/// The discharge curve's mean over its sample times (the discharged fraction averaged over
+/// the window; a difference of it is the curve difference in one number).
+pub fn time_mean(c: &[f64]) -> f64 {
+    c.iter().sum::<f64>() / c.len() as f64
+}
