@@ -2,8 +2,8 @@
 //! rebuilt with the neighbour list, and particle–wall contact history keyed by (particle, face
 //! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
 
-use crate::geometry::closest::closest_point_on_triangle;
-use crate::geometry::contact::{sphere_mesh_contacts, WallHit};
+use crate::geometry::closest::{closest_point_on_triangle, Feature};
+use crate::geometry::contact::{face_depth, sphere_mesh_contacts_in_faces, FacePlane, WallHit};
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::tri_grid::{TriRef, TriangleGrid};
 use glam::DVec3;
@@ -49,6 +49,9 @@ pub struct WallSet<H: Copy + Default> {
     pub planes: Vec<Plane>,
     cand_row: Vec<u32>,
     cand: Vec<TriRef>,
+    /// per candidate: its plane, if the centre's projection stays inside the triangle until the
+    /// next rebuild
+    cand_in_face: Vec<Option<FacePlane>>,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
@@ -95,6 +98,7 @@ impl<H: Copy + Default> WallSet<H> {
             planes,
             cand_row: vec![0],
             cand: Vec::new(),
+            cand_in_face: Vec::new(),
             with_cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
@@ -147,6 +151,7 @@ impl<H: Copy + Default> WallSet<H> {
     ) {
         self.cand_row.clear();
         self.cand.clear();
+        self.cand_in_face.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
             let meshes = &self.meshes;
@@ -161,13 +166,21 @@ impl<H: Copy + Default> WallSet<H> {
                 // the sphere's box touches, some of them out of reach. Until the next rebuild
                 // the centre moves less than skin/2, and its distance to a triangle changes no
                 // more than that, so a triangle left out cannot be touched: the contacts (and
-                // their order, fixed by the narrow phase's sort) are the same.
-                self.cand.extend(self.query.iter().copied().filter(|t| {
+                // their order, fixed by the narrow phase's sort) are the same. For the same
+                // reason a projection deeper than skin/2 inside a face stays inside it (a
+                // margin of a whole skin covers round-off): its contact is a plane contact.
+                for t in &self.query {
                     let m = &meshes[t.mesh as usize];
-                    let [a, b, c] = m.triangle(t.tri as usize);
-                    let q = closest_point_on_triangle(*p, a, b, c).0;
-                    p.distance_squared(q) < reach * reach
-                }));
+                    let tri = t.tri as usize;
+                    let [a, b, c] = m.triangle(tri);
+                    let (q, feature) = closest_point_on_triangle(*p, a, b, c);
+                    if p.distance_squared(q) < reach * reach {
+                        self.cand.push(*t);
+                        let deep = feature == Feature::Face
+                            && face_depth(*p, a, b, c, m.normals[tri]) > skin;
+                        self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                    }
+                }
                 self.cand_row.push(self.cand.len() as u32);
             }
         } else {
@@ -224,6 +237,7 @@ impl<H: Copy + Default> WallSet<H> {
             planes: &self.planes,
             cand_row: &self.cand_row,
             cand: &self.cand,
+            cand_in_face: &self.cand_in_face,
             with_cand: &self.with_cand,
         };
         let a = WallPass {
@@ -258,6 +272,7 @@ pub struct WallGeom<'a> {
     planes: &'a [Plane],
     cand_row: &'a [u32],
     cand: &'a [TriRef],
+    cand_in_face: &'a [Option<FacePlane>],
     with_cand: &'a [u32],
 }
 
@@ -334,8 +349,29 @@ impl<H: Copy + Default> WallPass<'_, H> {
         let prev = &self.prev[prev_start..prev_end];
         if g.has_grid {
             let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
-            if s < e {
-                sphere_mesh_contacts(center, radius, g.meshes, &g.cand[s..e], self.hits);
+            let single = if e == s + 1 { g.cand_in_face[s] } else { None };
+            if let Some(plane) = single {
+                // one candidate, deep in its face (the common case at a wall): a plane contact,
+                // as sphere_mesh_contacts_in_faces would find it, without its set-up
+                let t = g.cand[s];
+                let (m, tri) = (t.mesh as usize, t.tri as usize);
+                if let (true, Some((normal, overlap))) =
+                    (g.mesh_active[m], plane.contact(center, radius))
+                {
+                    let key = g.group_offset[m] + g.meshes[m].face_group[tri];
+                    touches(
+                        WallTouch {
+                            key,
+                            normal,
+                            overlap,
+                        },
+                        self.out,
+                        prev,
+                    );
+                }
+            } else if s < e {
+                let (cand, in_face) = (&g.cand[s..e], &g.cand_in_face[s..e]);
+                sphere_mesh_contacts_in_faces(center, radius, g.meshes, cand, in_face, self.hits);
                 for h in self.hits.iter() {
                     if !g.mesh_active[h.mesh as usize] {
                         continue;
@@ -370,6 +406,7 @@ impl<H: Copy + Default> WallPass<'_, H> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::contact::sphere_mesh_contacts;
     use crate::geometry::tri_grid::TriRef;
     use crate::geometry::vfunnel::VFunnel;
     use rand::{Rng, SeedableRng};
@@ -494,17 +531,38 @@ mod tests {
             .filter(|&i| (lo..hi).contains(&(i as usize)))
             .collect();
         assert_eq!(geom.reachable(lo, hi), Some(&part[..]));
+        // most kept candidates are deep in a face: their contacts are plane contacts
+        let in_face = geom.cand_in_face.iter().filter(|f| f.is_some()).count();
+        assert!(
+            2 * in_face > geom.cand.len() && in_face < geom.cand.len(),
+            "{in_face} of {} candidates in a face",
+            geom.cand.len()
+        );
         let mut hits = Vec::new();
         let mut contacts = 0;
         for (i, p) in moved.iter().enumerate() {
             let mut got = Vec::new();
-            pass.for_each_contact(&geom, i, *p, r, |t, _| got.push((t.key, t.overlap)));
+            pass.for_each_contact(&geom, i, *p, r, |t, _| {
+                got.push((t.key, t.overlap, t.normal))
+            });
             sphere_mesh_contacts(*p, r, &meshes, &all, &mut hits);
-            let want: Vec<(u32, f64)> = hits
+            let keys = |v: &[(u32, f64, DVec3)]| v.iter().map(|c| c.0).collect::<Vec<_>>();
+            let want: Vec<(u32, f64, DVec3)> = hits
                 .iter()
-                .map(|h| (geom.group_offset[h.mesh as usize] + h.group, h.overlap))
+                .map(|h| {
+                    (
+                        geom.group_offset[h.mesh as usize] + h.group,
+                        h.overlap,
+                        h.normal,
+                    )
+                })
                 .collect();
-            assert_eq!(got, want, "sphere {i} at {p}");
+            assert_eq!(keys(&got), keys(&want), "sphere {i} at {p}");
+            // a plane contact's overlap and normal differ from the closest point's by round-off
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g.1 - w.1).abs() <= 1e-12 * r, "sphere {i}: {g:?} {w:?}");
+                assert!((g.2 - w.2).length() <= 1e-9, "sphere {i}: {g:?} {w:?}");
+            }
             contacts += got.len();
         }
         assert!(contacts > 1000, "only {contacts} contacts tested");

@@ -72,11 +72,74 @@ pub fn sphere_mesh_contacts(
     candidates: &[TriRef],
     out: &mut Vec<WallHit>,
 ) {
+    sphere_mesh_contacts_in_faces(center, radius, meshes, candidates, &[], out);
+}
+
+/// In-plane distance (m) from the projection of `p` onto the plane of triangle (a, b, c) to
+/// the nearest of its three edge lines: positive when the projection lies inside the triangle,
+/// negative outside. `n` is the unit normal (b - a) x (c - a) / |...| (`TriMesh::normals`).
+/// Edge (s, t): ((t - s) x (p - s)) . n / |t - s|.
+pub fn face_depth(p: DVec3, a: DVec3, b: DVec3, c: DVec3, n: DVec3) -> f64 {
+    let edge = |s: DVec3, t: DVec3| (t - s).cross(p - s).dot(n) / (t - s).length();
+    edge(a, b).min(edge(b, c)).min(edge(c, a))
+}
+
+/// The plane of a triangle whose face region holds a sphere centre's projection: unit normal
+/// n (`TriMesh::normals`) and offset n . a (m), for [`sphere_mesh_contacts_in_faces`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FacePlane {
+    pub normal: DVec3,
+    pub offset: f64,
+}
+
+impl FacePlane {
+    pub fn of(m: &TriMesh, t: usize) -> Self {
+        let n = m.normals[t];
+        FacePlane {
+            normal: n,
+            offset: n.dot(m.vertices[m.triangles[t][0] as usize]),
+        }
+    }
+
+    /// The contact of a sphere whose centre projects inside the face: with the signed distance
+    /// s = n . c - offset (m), `Some((normal, overlap))` if |s| < radius (strict), the normal
+    /// sign(s) n from the wall to the centre (n if |s| <= 1e-12 radius), overlap radius - |s|.
+    #[inline]
+    pub fn contact(&self, center: DVec3, radius: f64) -> Option<(DVec3, f64)> {
+        let s = self.normal.dot(center) - self.offset;
+        let d = s.abs();
+        // NaN (a centre gone non-finite) is no contact, as in the general test
+        if d >= radius || d.is_nan() {
+            return None;
+        }
+        let n = self.normal;
+        let normal = if s > 0.0 || d <= 1e-12 * radius {
+            n
+        } else {
+            -n
+        };
+        Some((normal, radius - d))
+    }
+}
+
+/// [`sphere_mesh_contacts`], where `in_face[k] = Some(plane)` promises that the centre's
+/// projection onto candidate k's plane lies strictly inside that triangle (the caller knows it
+/// from [`face_depth`] and a bound on the motion since): its closest point is then the
+/// projection (a `Face` hit, [`FacePlane::contact`]), found from the plane alone. Candidates
+/// past the end of `in_face` (an empty slice: all) take the general closest-point test.
+pub fn sphere_mesh_contacts_in_faces(
+    center: DVec3,
+    radius: f64,
+    meshes: &[TriMesh],
+    candidates: &[TriRef],
+    in_face: &[Option<FacePlane>],
+    out: &mut Vec<WallHit>,
+) {
     out.clear();
     if !(radius.is_finite() && radius > 0.0 && center.is_finite()) {
         return;
     }
-    for &r in candidates {
+    for (k, &r) in candidates.iter().enumerate() {
         let Some(m) = meshes.get(r.mesh as usize) else {
             continue;
         };
@@ -84,12 +147,30 @@ pub fn sphere_mesh_contacts(
         if t >= m.triangles.len() {
             continue;
         }
-        let [a, b, c] = m.triangle(t);
-        // quick reject: farther from the triangle's plane than the radius means farther from
-        // the triangle too (exact, no contact is lost)
-        if (center - a).dot(m.normals[t]).abs() >= radius {
+        if let Some(Some(plane)) = in_face.get(k) {
+            if let Some((normal, overlap)) = plane.contact(center, radius) {
+                out.push(WallHit {
+                    mesh: r.mesh,
+                    tri: r.tri,
+                    group: m.face_group[t],
+                    point: center - (radius - overlap) * normal,
+                    normal,
+                    overlap,
+                    feature: Feature::Face,
+                });
+            }
             continue;
         }
+        // quick reject: farther from the triangle's plane than the radius means farther from
+        // the triangle too (exact, no contact is lost)
+        if (center - m.vertices[m.triangles[t][0] as usize])
+            .dot(m.normals[t])
+            .abs()
+            >= radius
+        {
+            continue;
+        }
+        let [a, b, c] = m.triangle(t);
         let (q, feature) = closest_point_on_triangle(center, a, b, c);
         let d = center.distance(q);
         if d < radius {
@@ -387,6 +468,59 @@ mod tests {
             assert!((out[0].overlap - (r - c.z.abs())).abs() < 1e-12);
             assert!((out[0].point - v(c.x, c.y, 0.0)).length() < 1e-12);
         }
+    }
+
+    #[test]
+    fn face_depth_is_the_distance_to_the_nearest_edge_line_inside() {
+        let (a, b, c) = (v(0., 0., 0.), v(4., 0., 0.), v(0., 3., 0.));
+        let n = DVec3::Z;
+        // inside: nearest edge is y = 0 at 0.5 (the others: x = 0 at 1, hypotenuse at 1.6)
+        assert!((face_depth(v(1.0, 0.5, 7.0), a, b, c, n) - 0.5).abs() < 1e-15);
+        assert!((face_depth(v(1.0, 1.0, -2.0), a, b, c, n) - 1.0).abs() < 1e-15);
+        // outside: negative, the distance beyond the edge line
+        assert!((face_depth(v(1.0, -0.25, 0.0), a, b, c, n) + 0.25).abs() < 1e-15);
+        assert!(face_depth(v(3.0, 3.0, 0.0), a, b, c, n) < 0.0);
+    }
+
+    /// Candidates marked as in their face (from `face_depth` > 0 at the centre) give the same
+    /// contacts as the general test, in the same order, up to round-off; on a cube, whose edges
+    /// and corners put the other candidates through the general test beside them.
+    #[test]
+    fn contacts_in_faces_match_the_general_test() {
+        let m = [cube(3)];
+        let refs = all_refs(&m);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut general, mut fast) = (Vec::new(), Vec::new());
+        let (mut marked, mut hits) = (0, 0);
+        for _ in 0..4000 {
+            let r = rng.gen_range(0.05..0.3);
+            let c = v(
+                rng.gen_range(-1.4..1.4),
+                rng.gen_range(-1.4..1.4),
+                rng.gen_range(-1.4..1.4),
+            );
+            let in_face: Vec<Option<FacePlane>> = refs
+                .iter()
+                .map(|t| {
+                    let tri = t.tri as usize;
+                    let [a, b, q] = m[0].triangle(tri);
+                    let inside = face_depth(c, a, b, q, m[0].normals[tri]) > 0.0;
+                    inside.then(|| FacePlane::of(&m[0], tri))
+                })
+                .collect();
+            sphere_mesh_contacts(c, r, &m, &refs, &mut general);
+            sphere_mesh_contacts_in_faces(c, r, &m, &refs, &in_face, &mut fast);
+            assert_eq!(general.len(), fast.len(), "{c:?} {r}");
+            for (g, f) in general.iter().zip(&fast) {
+                assert_eq!((g.mesh, g.tri, g.feature), (f.mesh, f.tri, f.feature));
+                assert!((g.overlap - f.overlap).abs() <= 1e-14, "{g:?} {f:?}");
+                assert!((g.normal - f.normal).length() <= 1e-12, "{g:?} {f:?}");
+                assert!((g.point - f.point).length() <= 1e-14, "{g:?} {f:?}");
+                marked += in_face[f.tri as usize].is_some() as usize;
+            }
+            hits += fast.len();
+        }
+        assert!(marked > hits / 2 && hits > 1000, "{marked} of {hits}");
     }
 
     #[test]
