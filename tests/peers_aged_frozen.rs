@@ -19,7 +19,9 @@
 
 mod common;
 
-use common::curves::{mean_sd, mean_tolerance, rms, t_factor, time_mean, time_to};
+use common::curves::{
+    assert_means_within, mean_sd, mean_tolerance, rms, t_factor, time_mean, time_to,
+};
 use common::peers::peer_available;
 use freshdem::aging::frozen::{freeze, FrozenState};
 use freshdem::io::packing::PackedParticle;
@@ -281,16 +283,10 @@ fn aged_state_frozen_native_against_yade() {
         blocked.len(),
         clock.elapsed().as_secs_f64()
     );
-    assert!(
-        a.abs() <= tol50,
-        "mean t50 difference {a} (tolerance {tol50})"
-    );
-    assert!(
-        b.abs() <= tol90,
-        "mean t90 difference {b} (tolerance {tol90})"
-    );
-    assert!(
-        c.abs() <= tolc,
-        "mean curve difference {c} (tolerance {tolc})"
-    );
+    let checks = [
+        ("t50", &d50[..], tol50),
+        ("t90", &d90[..], tol90),
+        ("curve mean", &dc[..], tolc),
+    ];
+    assert_means_within("yade", &checks);
 }

@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::curves::{curve, mean_sd, mean_tolerance, t_factor, time_mean};
+use common::curves::{assert_means_within, curve, mean_sd, mean_tolerance, t_factor, time_mean};
 use common::peers::peer_available;
 use freshdem::io::packing::PackedParticle;
 use freshdem::peers::Engine;
@@ -169,12 +169,9 @@ fn bonded_funnel_native_yade_compatible_against_yade() {
     let mean_diff = diffs_final.iter().sum::<f64>() / 3.0;
     let mean_c = diffs_curve.iter().sum::<f64>() / 3.0;
     eprintln!("retained mass, yade - native: {diffs_final:.3?}, mean {mean_diff:.3} (tolerance {tol:.3}); curve mean {diffs_curve:.3?}, mean {mean_c:.3} (tolerance {tol_c:.3})");
-    assert!(
-        mean_diff.abs() <= tol,
-        "mean retained difference {mean_diff} > {tol}"
-    );
-    assert!(
-        mean_c.abs() <= tol_c,
-        "mean curve difference {mean_c} > {tol_c}"
-    );
+    let checks = [
+        ("retained mass", &diffs_final[..], tol),
+        ("curve mean", &diffs_curve[..], tol_c),
+    ];
+    assert_means_within("yade", &checks);
 }

@@ -16,7 +16,9 @@
 
 mod common;
 
-use common::curves::{curve, mean_sd, mean_tolerance, rms, t_factor, time_mean, time_to};
+use common::curves::{
+    assert_means_within, curve, mean_sd, mean_tolerance, rms, t_factor, time_mean, time_to,
+};
 use common::peers::peer_available;
 use freshdem::io::packing::PackedParticle;
 use freshdem::peers::Engine;
@@ -126,16 +128,10 @@ fn clump_funnel_native_against_yade() {
     let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (a, b, c) = (m(&d50), m(&d90), m(&dc));
     eprintln!("yade - native: t50 {d50:.4?} (mean {a:.4}, tolerance {tol50:.4}), t90 {d90:.4?} (mean {b:.4}, tolerance {tol90:.4}), curve mean {dc:.4?} (mean {c:.4}, tolerance {tolc:.4})");
-    assert!(
-        a.abs() <= tol50,
-        "mean t50 difference {a} (tolerance {tol50})"
-    );
-    assert!(
-        b.abs() <= tol90,
-        "mean t90 difference {b} (tolerance {tol90})"
-    );
-    assert!(
-        c.abs() <= tolc,
-        "mean curve difference {c} (tolerance {tolc})"
-    );
+    let checks = [
+        ("t50", &d50[..], tol50),
+        ("t90", &d90[..], tol90),
+        ("curve mean", &dc[..], tolc),
+    ];
+    assert_means_within("yade", &checks);
 }

@@ -15,7 +15,7 @@
 
 mod common;
 
-use common::curves::{mean_tolerance, t_factor, time_mean};
+use common::curves::{assert_means_within, mean_tolerance, t_factor, time_mean};
 use common::peers::peer_available;
 use freshdem::analysis::curves::fraction_times_from_exits;
 use freshdem::analysis::stats::{mean, sample_sd};
@@ -244,18 +244,12 @@ fn clump_funnel_native_against_liggghts() {
         "liggghts - native: t50 {d50:.4?} (mean {a:.4}, tolerance {tol50:.4}), t90 {d90:.4?} (mean {b:.4}, tolerance {tol90:.4}), curve mean {dc:.4?} (mean {c:.4}, tolerance {tolc:.4}); {:.0} s in all",
         clock.elapsed().as_secs_f64()
     );
-    assert!(
-        a.abs() <= tol50,
-        "mean t50 difference {a} (tolerance {tol50})"
-    );
-    assert!(
-        b.abs() <= tol90,
-        "mean t90 difference {b} (tolerance {tol90})"
-    );
-    assert!(
-        c.abs() <= tolc,
-        "mean curve difference {c} (tolerance {tolc})"
-    );
+    let checks = [
+        ("t50", &d50[..], tol50),
+        ("t90", &d90[..], tol90),
+        ("curve mean", &dc[..], tolc),
+    ];
+    assert_means_within("liggghts", &checks);
 }
 
 /// The deck writer refuses what LIGGGHTS cannot start from, naming it (no LIGGGHTS run).

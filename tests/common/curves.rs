@@ -67,3 +67,15 @@ pub fn mean_tolerance(factor: f64, sd_fill: f64, pair_rms: f64, n: usize) -> f64
 pub fn time_mean(c: &[f64]) -> f64 {
     c.iter().sum::<f64>() / c.len() as f64
 }
+
+/// Asserts that the mean over packings of each set of paired differences (peer - native) lies
+/// within its tolerance: `checks` holds (what, the differences, tolerance).
+pub fn assert_means_within(peer: &str, checks: &[(&str, &[f64], f64)]) {
+    for (what, d, tol) in checks {
+        let m = d.iter().sum::<f64>() / d.len() as f64;
+        assert!(
+            m.abs() <= *tol,
+            "{peer} - native, {what}: mean difference {m} of {d:?} (tolerance {tol})"
+        );
+    }
+}
