@@ -349,27 +349,7 @@ impl<H: Copy + Default> WallPass<'_, H> {
         let prev = &self.prev[prev_start..prev_end];
         if g.has_grid {
             let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
-            let single = if e == s + 1 { g.cand_in_face[s] } else { None };
-            if let Some(plane) = single {
-                // one candidate, deep in its face (the common case at a wall): a plane contact,
-                // as sphere_mesh_contacts_in_faces would find it, without its set-up
-                let t = g.cand[s];
-                let (m, tri) = (t.mesh as usize, t.tri as usize);
-                if let (true, Some((normal, overlap))) =
-                    (g.mesh_active[m], plane.contact(center, radius))
-                {
-                    let key = g.group_offset[m] + g.meshes[m].face_group[tri];
-                    touches(
-                        WallTouch {
-                            key,
-                            normal,
-                            overlap,
-                        },
-                        self.out,
-                        prev,
-                    );
-                }
-            } else if s < e {
+            if s < e {
                 let (cand, in_face) = (&g.cand[s..e], &g.cand_in_face[s..e]);
                 sphere_mesh_contacts_in_faces(center, radius, g.meshes, cand, in_face, self.hits);
                 for h in self.hits.iter() {
