@@ -10,68 +10,75 @@
 use core::arch::x86_64::*;
 use glam::DVec3;
 
-/// Appends to `nbr` the indices `first + k` of the spheres k of `pos`/`radius` (a contiguous
-/// run of the cell-sorted particles) that are within `ri_skin + radius[k]` of `pi`, in
-/// increasing order.
+/// `(1 << m) - 1` for m = 0..=8: the lanes of a run of m entries.
+const RUN_MASK: [u8; 9] = [0, 1, 3, 7, 15, 31, 63, 127, 255];
+
+/// Appends to `nbr` the indices k of the spheres of the runs `strips` (`(s, e)`: the spheres
+/// `s..e` of `pos`/`radius`, a contiguous run of the cell-sorted particles, `pos` as x, y and z
+/// arrays; none if `e <= s`) that are within `ri_skin + radius[k]` of `pi`: increasing within
+/// a run, the runs in the order given. The first eight spheres of a run are tested without a
+/// branch on its length (runs are short, about five spheres, and an empty one costs masked
+/// loads that read nothing).
 ///
 /// # Safety
-/// The CPU must have AVX-512 F and VL ([`super::avx512_pairs::cpu_supports`]).
+/// The CPU must have AVX-512 F and VL; every `s` and `e` at most the arrays' length.
 #[target_feature(enable = "avx512f,avx512vl")]
-pub unsafe fn push_within(
+pub unsafe fn push_row(
     pi: DVec3,
     ri_skin: f64,
-    pos: &[DVec3],
+    strips: &[(usize, usize)],
+    pos: [&[f64]; 3],
     radius: &[f64],
-    first: u32,
     nbr: &mut Vec<u32>,
 ) {
-    let n = pos.len().min(radius.len());
+    let n = pos[0]
+        .len()
+        .min(pos[1].len())
+        .min(pos[2].len())
+        .min(radius.len());
     let (px, py, pz) = (
         _mm512_set1_pd(pi.x),
         _mm512_set1_pd(pi.y),
         _mm512_set1_pd(pi.z),
     );
     let rs = _mm512_set1_pd(ri_skin);
-    // DVec3 is three f64 without padding: lane l's x is 3 l doubles after the first x
-    let stride = _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21);
     let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    let zero = _mm512_setzero_pd();
-    let base = pos.as_ptr() as *const f64;
-    let mut k = 0;
-    while k < n {
-        let m: __mmask8 = if n - k >= 8 {
-            0xff
-        } else {
-            (1u8 << (n - k)) - 1
-        };
-        // masked-off lanes are not read
-        let b = base.add(3 * k);
-        let x = _mm512_mask_i32gather_pd::<8>(zero, m, stride, b);
-        let y = _mm512_mask_i32gather_pd::<8>(zero, m, stride, b.add(1));
-        let z = _mm512_mask_i32gather_pd::<8>(zero, m, stride, b.add(2));
-        let r = _mm512_maskz_loadu_pd(m, radius.as_ptr().add(k));
-        let (dx, dy, dz) = (
-            _mm512_sub_pd(px, x),
-            _mm512_sub_pd(py, y),
-            _mm512_sub_pd(pz, z),
-        );
-        let d2 = _mm512_add_pd(
-            _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
-            _mm512_mul_pd(dz, dz),
-        );
-        let cut = _mm512_add_pd(rs, r);
-        let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, d2, _mm512_mul_pd(cut, cut));
-        if hit != 0 {
-            let idx = _mm256_add_epi32(_mm256_set1_epi32((first as usize + k) as i32), lanes);
-            nbr.reserve(8);
+    // every vector below stores eight lanes past the length
+    nbr.reserve(8 * strips.len());
+    for &(s, e) in strips {
+        let e = e.min(n);
+        let s = s.min(e);
+        let mut k = s;
+        loop {
+            let m = RUN_MASK[(e - k).min(8)];
+            let x = _mm512_maskz_loadu_pd(m, pos[0].as_ptr().add(k));
+            let y = _mm512_maskz_loadu_pd(m, pos[1].as_ptr().add(k));
+            let z = _mm512_maskz_loadu_pd(m, pos[2].as_ptr().add(k));
+            let r = _mm512_maskz_loadu_pd(m, radius.as_ptr().add(k));
+            let (dx, dy, dz) = (
+                _mm512_sub_pd(px, x),
+                _mm512_sub_pd(py, y),
+                _mm512_sub_pd(pz, z),
+            );
+            let d2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                _mm512_mul_pd(dz, dz),
+            );
+            let cut = _mm512_add_pd(rs, r);
+            let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, d2, _mm512_mul_pd(cut, cut));
+            let idx = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lanes);
             let len = nbr.len();
-            // eight lanes are written, the hits first; the length covers only the hits
             _mm256_storeu_si256(
                 nbr.as_mut_ptr().add(len) as *mut __m256i,
                 _mm256_maskz_compress_epi32(hit, idx),
             );
             nbr.set_len(len + hit.count_ones() as usize);
+            k += 8;
+            if k >= e {
+                break;
+            }
+            // a run longer than eight spheres (rare)
+            nbr.reserve(8);
         }
-        k += 8;
     }
 }

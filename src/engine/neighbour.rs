@@ -92,14 +92,15 @@ impl CellGrid {
         self.start[0] = 0;
     }
 
-    /// Recomputes the cell ranges for particles already sorted by cell on this grid.
-    fn recount(&mut self, pos: &[DVec3]) {
+    /// Recomputes the cell ranges for the particles `kept` (indices into the positions of the
+    /// last [`Self::bin`], in its order): the cells those positions were binned into.
+    fn recount(&mut self, kept: &[u32]) {
         let ncell = self.dims[0] * self.dims[1] * self.dims[2];
         self.start.clear();
         self.start.resize(ncell + 1, 0);
         let mut last = 0;
-        for p in pos {
-            let c = self.index(self.coords(*p));
+        for &o in kept {
+            let c = self.cell_of[o as usize] as usize;
             debug_assert!(c >= last, "particles must be sorted by cell");
             last = c;
             self.start[c + 1] += 1;
@@ -167,6 +168,9 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     /// Run the distance test with AVX-512 ([`super::avx512_scan`]) where no pair is filtered
     /// out; the caller checked that the CPU has it. The list is the same either way.
     pub vector_scan: bool,
+    /// x, y, z of the re-ordered particles in separate arrays for the vector distance test
+    /// (contiguous loads instead of strided gathers).
+    soa: [Vec<f64>; 3],
 }
 
 impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
@@ -187,6 +191,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             rebuilds: 0,
             scratch_b: (Vec::new(), Vec::new(), Vec::new()),
             vector_scan: false,
+            soa: [Vec::new(), Vec::new(), Vec::new()],
         }
     }
 
@@ -236,8 +241,9 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.grid.bin(&p.pos, min_cell, &mut order);
         order.retain(|&o| keep[o as usize]);
         p.reorder(&order, &mut self.reorder);
-        // recount the kept particles on the same grid: they stay sorted, cells contiguous
-        self.grid.recount(&p.pos);
+        // recount the kept particles on the same grid (the cells they were binned into): they
+        // stay sorted, cells contiguous
+        self.grid.recount(&order);
         self.order = order;
 
         std::mem::swap(&mut self.row, &mut self.old_row);
@@ -248,9 +254,17 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.hist.clear();
         self.row.push(0);
         let n = p.len();
+        let vector = self.vector_scan && F::NONE;
+        for (a, v) in self.soa.iter_mut().enumerate() {
+            v.clear();
+            if vector {
+                v.extend(p.pos.iter().map(|x| x[a]));
+            }
+        }
         let scan = RowScan {
             grid: &self.grid,
             pos: &p.pos,
+            soa: [&self.soa[0], &self.soa[1], &self.soa[2]],
             radius: &p.radius,
             order: &self.order,
             old_row: &self.old_row,
@@ -258,7 +272,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             old_hist: &self.old_hist,
             skin: self.skin,
             filter,
-            vector: self.vector_scan && F::NONE,
+            vector,
         };
         match team {
             None => scan.rows(0..n, &mut self.row, &mut self.nbr, &mut self.hist),
@@ -303,6 +317,8 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
 struct RowScan<'a, H, F> {
     grid: &'a CellGrid,
     pos: &'a [DVec3],
+    /// The positions' components (filled only for the vector test).
+    soa: [&'a [f64]; 3],
     radius: &'a [f64],
     order: &'a [u32],
     old_row: &'a [u32],
@@ -331,6 +347,10 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
             let c = g.coords(pi);
             let oi = self.order[i];
             let row_start = nbr.len();
+            // the 3 x 3 rows of cells around i's cell: each row's three cells are one
+            // contiguous run of the sorted particles, of which the part past i is scanned
+            let mut strips = [(0usize, 0usize); 9];
+            let mut n_strips = 0;
             for dz in -1i64..=1 {
                 let z = c[2] as i64 + dz;
                 if z < 0 || z >= g.dims[2] as i64 {
@@ -343,25 +363,18 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
                     }
                     let x0 = (c[0] as i64 - 1).max(0) as usize;
                     let x1 = (c[0] + 1).min(g.dims[0] - 1);
-                    // cells x0..=x1 of this row are contiguous in the sorted order
                     let a = g.index([x0, y as usize, z as usize]);
                     let b = g.index([x1, y as usize, z as usize]);
                     let (s, e) = (g.start[a] as usize, g.start[b + 1] as usize);
-                    let s = s.max(i + 1);
+                    strips[n_strips] = (s.max(i + 1), e);
+                    n_strips += 1;
+                }
+            }
+            let strips = &strips[..n_strips];
+            let ri_skin = ri + self.skin;
+            if !(self.vector && push_row_avx512(pi, ri_skin, strips, self.soa, self.radius, nbr)) {
+                for &(s, e) in strips {
                     if s >= e {
-                        continue;
-                    }
-                    let ri_skin = ri + self.skin;
-                    if self.vector
-                        && push_within_avx512(
-                            pi,
-                            ri_skin,
-                            &self.pos[s..e],
-                            &self.radius[s..e],
-                            s,
-                            nbr,
-                        )
-                    {
                         continue;
                     }
                     // slices: no bounds checks in the distance loop; the filter is a
@@ -389,26 +402,26 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
     }
 }
 
-/// [`super::avx512_scan::push_within`] where it exists (the caller checked the CPU); false
+/// [`super::avx512_scan::push_row`] where it exists (the caller checked the CPU); false
 /// (nothing done) elsewhere.
 #[inline]
-fn push_within_avx512(
+fn push_row_avx512(
     pi: DVec3,
     ri_skin: f64,
-    pos: &[DVec3],
+    strips: &[(usize, usize)],
+    pos: [&[f64]; 3],
     radius: &[f64],
-    first: usize,
     nbr: &mut Vec<u32>,
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         // SAFETY: `vector_scan` is only set where the CPU has AVX-512 F and VL
-        unsafe { super::avx512_scan::push_within(pi, ri_skin, pos, radius, first as u32, nbr) };
+        unsafe { super::avx512_scan::push_row(pi, ri_skin, strips, pos, radius, nbr) };
         true
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (pi, ri_skin, pos, radius, first, nbr);
+        let _ = (pi, ri_skin, strips, pos, radius, nbr);
         false
     }
 }

@@ -160,8 +160,11 @@ impl<H: Copy + Default> WallSet<H> {
                 let reach = r + skin;
                 // the cells list every triangle within `margin` of them (TriangleGrid's
                 // guarantee with a query radius of 0): the centre's cell holds all within reach
-                let box_radius = if reach <= margin { 0.0 } else { reach };
-                grid.query(*p, box_radius, &mut self.query);
+                if reach <= margin {
+                    grid.query_point(*p, &mut self.query);
+                } else {
+                    grid.query(*p, reach, &mut self.query);
+                }
                 // keep the triangles within reach: the grid gives every triangle of the cells
                 // the sphere's box touches, some of them out of reach. Until the next rebuild
                 // the centre moves less than skin/2, and its distance to a triangle changes no

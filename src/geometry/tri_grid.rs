@@ -175,6 +175,7 @@ impl TriangleGrid {
         self.mesh_active.get(mesh).copied().unwrap_or(false)
     }
 
+    #[inline]
     fn cell_range(&self, center: DVec3, radius: f64) -> Option<([usize; 3], [usize; 3])> {
         if !(center.is_finite() && radius.is_finite() && radius >= 0.0) {
             return None;
@@ -230,6 +231,32 @@ impl TriangleGrid {
         }
     }
 
+    /// [`TriangleGrid::query`] with radius 0, which reads one cell: the triangles listed by
+    /// the cell holding `center` (every triangle within `margin` of it, each once, in
+    /// insertion order), without the duplicate stamps. `out` is cleared first.
+    pub fn query_point(&self, center: DVec3, out: &mut Vec<TriRef>) {
+        out.clear();
+        // cell_range's test with radius 0 (one box corner is the other)
+        let ghi = self.origin
+            + DVec3::new(
+                self.dims[0] as f64,
+                self.dims[1] as f64,
+                self.dims[2] as f64,
+            ) * self.cell;
+        if !center.is_finite() || center.cmplt(self.origin).any() || center.cmpgt(ghi).any() {
+            return;
+        }
+        let c = cell_of(center, self.origin, self.cell, self.dims);
+        let c = c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]);
+        let cell = &self.entries[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+        for &g in cell {
+            let r = self.refs[g as usize];
+            if self.mesh_active[r.mesh as usize] {
+                out.push(r);
+            }
+        }
+    }
+
     /// Same candidates as [`TriangleGrid::query`] but through `&self` (usable from several
     /// threads): `out` is cleared, filled, then sorted by (mesh, tri) and deduplicated.
     pub fn query_shared(&self, center: DVec3, radius: f64, out: &mut Vec<TriRef>) {
@@ -263,8 +290,10 @@ impl TriangleGrid {
 fn cell_of(p: DVec3, origin: DVec3, cell: f64, dims: [usize; 3]) -> [usize; 3] {
     let q = (p - origin) / cell;
     let f = |x: f64, n: usize| -> usize {
-        // Clamp in f64 before the cast so huge/negative values map to the border cells.
-        x.floor().clamp(0.0, (n - 1) as f64) as usize
+        // Clamp in f64 before the cast so huge/negative values map to the border cells; on
+        // [0, n - 1] the cast truncates, which is floor there (and NaN casts to 0 either way),
+        // without a call to floor
+        x.clamp(0.0, (n - 1) as f64) as usize
     };
     [f(q.x, dims[0]), f(q.y, dims[1]), f(q.z, dims[2])]
 }
@@ -358,6 +387,11 @@ mod tests {
             assert_eq!(s.len(), out.len());
             g.query_shared(c, r, &mut out2);
             assert_eq!(s, out2);
+            // one cell: the radius-0 query, candidate for candidate and in its order
+            g.query(c, 0.0, &mut out2);
+            let mut point = Vec::new();
+            g.query_point(c, &mut point);
+            assert_eq!(point, out2);
             // Superset of the exact set within r + margin; exact narrow-phase set equal.
             let exact = brute(&meshes, &active, c, r + margin);
             for t in &exact {
