@@ -4,17 +4,20 @@
 //! Tolerance, and why: a discharge is chaotic, so two engines with the same physics started
 //! from one packing still drift apart, and by the end of the discharge (t95 rests on the last
 //! 15 particles) two runs are as different as two packings: their difference then spreads like
-//! sqrt(2) times the between-seed standard deviation sd. What must hold is that the engine does
-//! not shift the result systematically and never changes it more than the packing does. With
-//! K = 4 packings (seeds 1..4) we require: the mean paired difference of t50 and of t95 within
-//! one native between-seed sd; each single difference within 3 sd (about 2 sqrt(2) sd, the
-//! 95% range of a decorrelated pair); and the largest gap between the two mass-fraction
-//! curves of a packing below the largest between-seed spread (max - min) of the native curves.
+//! sqrt(2) times the between-seed standard deviation sd. One run per packing is one draw, so
+//! single packings are printed, not judged: what must hold is that the engine does not shift
+//! the result systematically. The peers run K = 4 packings (seeds 1..4); the native engine
+//! fills 10 (seeds 1..10, cheap at this size) for sd, with 9 degrees of freedom. Judged: the
+//! mean over the 4 packings of the paired differences (peer - native) of t50, of t95 and of
+//! the curve's mean over its sample times, each within the Student-t factor for 9 degrees of
+//! freedom at a family-wise 1% (two peers, three checks each) times sqrt(2) sd / sqrt(K)
+//! (`common::curves::mean_tolerance`); the curve mean also gets 2/300 for the curve's steps of
+//! one sphere.
 
 mod common;
 
+use common::curves::{assert_means_within, mean_sd, mean_tolerance, t_factor, time_mean};
 use common::peers::peer_available;
-use freshdem::analysis::stats::sample_sd;
 use freshdem::io::packing::PackedParticle;
 use freshdem::io::results::{metrics, sample_curve, ExitRecord};
 use freshdem::peers::Engine;
@@ -65,7 +68,8 @@ fn native_liggghts_and_yade_agree_on_a_small_funnel() {
     };
     let mut native = Vec::new();
     let mut peers: Vec<Vec<Run>> = engines.iter().map(|_| Vec::new()).collect();
-    for seed in 1..=4u64 {
+    const PEER_PACKINGS: u64 = 4;
+    for seed in 1..=10u64 {
         let s = setup(seed);
         let (spheres, _) = fill_and_settle(&s, &opts).unwrap();
         let pk: Vec<PackedParticle> = spheres
@@ -79,6 +83,9 @@ fn native_liggghts_and_yade_agree_on_a_small_funnel() {
             .collect();
         let d = discharge_from_packing(&s, &pk, &opts).unwrap();
         native.push(summarize(&d.exits, d.total_mass));
+        if seed > PEER_PACKINGS {
+            continue;
+        }
         for (k, e) in engines.iter().enumerate() {
             let dir = tempfile::tempdir().unwrap();
             let deck = write_deck(&s, *e, Some(&pk), dir.path()).unwrap();
@@ -88,57 +95,62 @@ fn native_liggghts_and_yade_agree_on_a_small_funnel() {
             peers[k].push(summarize(&r.exits, r.total_mass));
         }
     }
-    let sd50 = sample_sd(&native.iter().map(|r| r.t50).collect::<Vec<_>>()).unwrap();
-    let sd95 = sample_sd(&native.iter().map(|r| r.t95).collect::<Vec<_>>()).unwrap();
-    let spread = (0..native[0].curve.len())
-        .map(|i| {
-            let v: Vec<f64> = native.iter().map(|r| r.curve[i]).collect();
-            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
-        })
-        .fold(0.0, f64::max);
-    eprintln!("native between-seed sd: t50 {sd50:.5} s, t95 {sd95:.5} s; largest curve spread {spread:.4}");
+    let (m50, sd50) = mean_sd(&native.iter().map(|r| r.t50).collect::<Vec<_>>());
+    let (m95, sd95) = mean_sd(&native.iter().map(|r| r.t95).collect::<Vec<_>>());
+    let (mc, sdc) = mean_sd(
+        &native
+            .iter()
+            .map(|r| time_mean(&r.curve))
+            .collect::<Vec<_>>(),
+    );
+    eprintln!(
+        "native over {} fills: t50 {m50:.5} +- {sd50:.5} s, t95 {m95:.5} +- {sd95:.5} s, curve mean {mc:.4} +- {sdc:.4}",
+        native.len()
+    );
     assert!(
-        sd95 > 0.0 && spread > 0.0,
+        sd50 > 0.0 && sd95 > 0.0 && sdc > 0.0,
         "the seeds must give different packings"
     );
+    let k_packings = PEER_PACKINGS as usize;
+    let q = t_factor(
+        0.01 / (3.0 * engines.len() as f64),
+        (native.len() - 1) as f64,
+    );
+    let tol50 = mean_tolerance(q, sd50, 0.0, k_packings);
+    let tol95 = mean_tolerance(q, sd95, 0.0, k_packings);
+    let tolc = mean_tolerance(q, sdc, 0.0, k_packings) + 2.0 / 300.0;
     for (k, e) in engines.iter().enumerate() {
-        let (mut sum50, mut sum95) = (0.0, 0.0);
+        let (mut d50, mut d95, mut dc) = (Vec::new(), Vec::new(), Vec::new());
         for (seed, (n, p)) in native.iter().zip(&peers[k]).enumerate() {
-            let gap = n
-                .curve
-                .iter()
-                .zip(&p.curve)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
             eprintln!(
-                "{e} seed {}: t50 {:.5} vs native {:.5}; t95 {:.5} vs {:.5}; largest curve gap {gap:.4}",
+                "{e} packing {}: t50 {:.5} vs native {:.5}; t95 {:.5} vs {:.5}; curve mean {:.4} vs {:.4}",
                 seed + 1,
                 p.t50,
                 n.t50,
                 p.t95,
-                n.t95
+                n.t95,
+                time_mean(&p.curve),
+                time_mean(&n.curve)
             );
-            assert!(
-                (p.t50 - n.t50).abs() < 3.0 * sd50,
-                "{e} seed {}: t50",
-                seed + 1
-            );
-            assert!(
-                (p.t95 - n.t95).abs() < 3.0 * sd95,
-                "{e} seed {}: t95",
-                seed + 1
-            );
-            assert!(gap < spread, "{e} seed {}: curve gap", seed + 1);
-            sum50 += p.t50 - n.t50;
-            sum95 += p.t95 - n.t95;
+            d50.push(p.t50 - n.t50);
+            d95.push(p.t95 - n.t95);
+            dc.push(time_mean(&p.curve) - time_mean(&n.curve));
         }
-        let kf = native.len() as f64;
+        let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         eprintln!(
-            "{e}: mean differences t50 {:.5} s, t95 {:.5} s",
-            sum50 / kf,
-            sum95 / kf
+            "{e} - native: mean t50 {:.5} (tolerance {tol50:.5}), t95 {:.5} (tolerance {tol95:.5}), curve mean {:.4} (tolerance {tolc:.4})",
+            m(&d50),
+            m(&d95),
+            m(&dc)
         );
-        assert!((sum50 / kf).abs() < sd50, "{e}: mean t50 difference");
-        assert!((sum95 / kf).abs() < sd95, "{e}: mean t95 difference");
+        let name = e.to_string();
+        assert_means_within(
+            &name,
+            &[
+                ("t50", &d50[..], tol50),
+                ("t95", &d95[..], tol95),
+                ("curve mean", &dc[..], tolc),
+            ],
+        );
     }
 }
