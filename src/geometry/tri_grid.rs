@@ -236,17 +236,9 @@ impl TriangleGrid {
     /// insertion order), without the duplicate stamps. `out` is cleared first.
     pub fn query_point(&self, center: DVec3, out: &mut Vec<TriRef>) {
         out.clear();
-        // cell_range's test with radius 0 (one box corner is the other)
-        let ghi = self.origin
-            + DVec3::new(
-                self.dims[0] as f64,
-                self.dims[1] as f64,
-                self.dims[2] as f64,
-            ) * self.cell;
-        if !center.is_finite() || center.cmplt(self.origin).any() || center.cmpgt(ghi).any() {
+        let Some((c, _)) = self.cell_range(center, 0.0) else {
             return;
-        }
-        let c = cell_of(center, self.origin, self.cell, self.dims);
+        };
         let c = c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]);
         let cell = &self.entries[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
         for &g in cell {
