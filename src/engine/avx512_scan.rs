@@ -43,8 +43,6 @@ pub unsafe fn push_row(
     );
     let rs = _mm512_set1_pd(ri_skin);
     let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    // every vector below stores eight lanes past the length
-    nbr.reserve(8 * strips.len());
     for &(s, e) in strips {
         let e = e.min(n);
         let s = s.min(e);
@@ -67,6 +65,9 @@ pub unsafe fn push_row(
             let cut = _mm512_add_pd(rs, r);
             let hit = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, d2, _mm512_mul_pd(cut, cut));
             let idx = _mm256_add_epi32(_mm256_set1_epi32(k as i32), lanes);
+            // eight lanes are stored past the length, the hits first; the length covers only
+            // the hits (a capacity check, rarely growing)
+            nbr.reserve(8);
             let len = nbr.len();
             _mm256_storeu_si256(
                 nbr.as_mut_ptr().add(len) as *mut __m256i,
@@ -74,11 +75,10 @@ pub unsafe fn push_row(
             );
             nbr.set_len(len + hit.count_ones() as usize);
             k += 8;
+            // a run longer than eight spheres is rare
             if k >= e {
                 break;
             }
-            // a run longer than eight spheres (rare)
-            nbr.reserve(8);
         }
     }
 }

@@ -609,6 +609,24 @@ mod tests {
                 }
             }
         }
+        // a dense cluster (every sphere within reach of every other, as with large initial
+        // overlaps): rows of hundreds of entries, runs far longer than a vector
+        let (mut d1, mut d2) = (cloud(400, 4), cloud(400, 4));
+        for p in [&mut d1, &mut d2] {
+            for x in p.pos.iter_mut() {
+                *x *= 0.005;
+            }
+        }
+        let (mut m1, mut m2) = (
+            NeighbourList::<u64>::new(skin),
+            NeighbourList::<u64>::new(skin),
+        );
+        m2.vector_scan = true;
+        let keep_d = vec![true; 400];
+        m1.rebuild(&mut d1, &keep_d, None);
+        m2.rebuild(&mut d2, &keep_d, None);
+        assert_eq!(m1.nbr, m2.nbr);
+        assert_eq!(m2.pairs(), 400 * 399 / 2);
         // on two threads, and with a filter (which turns the vector test off: it has no
         // exclusion check), the lists are the scalar ones too
         let two = Team::new().unwrap();
