@@ -347,16 +347,19 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
             let c = g.coords(pi);
             let oi = self.order[i];
             let row_start = nbr.len();
-            // the 3 x 3 rows of cells around i's cell: each row's three cells are one
-            // contiguous run of the sorted particles, of which the part past i is scanned
-            let mut strips = [(0usize, 0usize); 9];
+            // the rows of cells around i's cell that can hold a j > i: each row's three cells
+            // are one contiguous run of the sorted particles, of which the part past i is
+            // scanned. Cells are sorted by (z, y, x), so every cell of the rows below (z - 1)
+            // and of the row before (y - 1, same z) comes before i's cell: those four of the
+            // 3 x 3 rows hold only j < i and are left out
+            let mut strips = [(0usize, 0usize); 5];
             let mut n_strips = 0;
-            for dz in -1i64..=1 {
+            for dz in 0i64..=1 {
                 let z = c[2] as i64 + dz;
-                if z < 0 || z >= g.dims[2] as i64 {
+                if z >= g.dims[2] as i64 {
                     continue;
                 }
-                for dy in -1i64..=1 {
+                for dy in -dz..=1 {
                     let y = c[1] as i64 + dy;
                     if y < 0 || y >= g.dims[1] as i64 {
                         continue;
