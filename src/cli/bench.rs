@@ -268,22 +268,36 @@ impl WithLaw for NativeJob<'_> {
                     let mut done = 0;
                     while done < self.steps {
                         let k = CHUNK.min(self.steps - done);
-                        let t0 = thread_cpu_time();
-                        for _ in 0..k {
-                            a.step();
-                            ps_a += a.particles.len() as f64;
-                        }
-                        let t1 = thread_cpu_time();
-                        for _ in 0..k {
-                            if strip_b {
-                                b.step_without_optional_effects();
-                            } else {
-                                b.step();
+                        let mut chunk_a = || {
+                            let t0 = thread_cpu_time();
+                            for _ in 0..k {
+                                a.step();
+                                ps_a += a.particles.len() as f64;
                             }
-                            ps_b += b.particles.len() as f64;
+                            cpu_a += thread_cpu_time() - t0;
+                        };
+                        let mut chunk_b = || {
+                            let t0 = thread_cpu_time();
+                            for _ in 0..k {
+                                if strip_b {
+                                    b.step_without_optional_effects();
+                                } else {
+                                    b.step();
+                                }
+                                ps_b += b.particles.len() as f64;
+                            }
+                            cpu_b += thread_cpu_time() - t0;
+                        };
+                        // the world stepped second in a pair of chunks runs faster where the
+                        // first one evicted the caches (measured at 200,000 particles: 0.95
+                        // one way round, 1.02 the other), so the order alternates: a b, b a, ...
+                        if (done / CHUNK).is_multiple_of(2) {
+                            chunk_a();
+                            chunk_b();
+                        } else {
+                            chunk_b();
+                            chunk_a();
                         }
-                        cpu_b += thread_cpu_time() - t1;
-                        cpu_a += t1 - t0;
                         done += k;
                     }
                     *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
