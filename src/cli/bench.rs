@@ -288,9 +288,9 @@ impl WithLaw for NativeJob<'_> {
                             }
                             cpu_b += thread_cpu_time() - t0;
                         };
-                        // the world stepped second in a pair of chunks runs faster where the
-                        // first one evicted the caches (measured at 200,000 particles: 0.95
-                        // one way round, 1.02 the other), so the order alternates: a b, b a, ...
+                        // which world goes first in a pair of chunks biased the ratio at
+                        // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
+                        // with it second, in the same run), so the order alternates: a b, b a
                         if (done / CHUNK).is_multiple_of(2) {
                             chunk_a();
                             chunk_b();
