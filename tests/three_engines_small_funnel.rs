@@ -136,7 +136,7 @@ fn native_liggghts_and_yade_agree_on_a_small_funnel() {
             d95.push(p.t95 - n.t95);
             dc.push(time_mean(&p.curve) - time_mean(&n.curve));
         }
-        let m = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let m = |v: &[f64]| mean_sd(v).0;
         eprintln!(
             "{e} - native: mean t50 {:.5} (tolerance {tol50:.5}), t95 {:.5} (tolerance {tol95:.5}), curve mean {:.4} (tolerance {tolc:.4})",
             m(&d50),

@@ -268,35 +268,16 @@ impl WithLaw for NativeJob<'_> {
                     let mut done = 0;
                     while done < self.steps {
                         let k = CHUNK.min(self.steps - done);
-                        let mut chunk_a = || {
-                            let t0 = thread_cpu_time();
-                            for _ in 0..k {
-                                a.step();
-                                ps_a += a.particles.len() as f64;
-                            }
-                            cpu_a += thread_cpu_time() - t0;
-                        };
-                        let mut chunk_b = || {
-                            let t0 = thread_cpu_time();
-                            for _ in 0..k {
-                                if strip_b {
-                                    b.step_without_optional_effects();
-                                } else {
-                                    b.step();
-                                }
-                                ps_b += b.particles.len() as f64;
-                            }
-                            cpu_b += thread_cpu_time() - t0;
-                        };
                         // which world goes first in a pair of chunks biased the ratio at
                         // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
                         // with it second, in the same run), so the order alternates: a b, b a
-                        if (done / CHUNK).is_multiple_of(2) {
-                            chunk_a();
-                            chunk_b();
-                        } else {
-                            chunk_b();
-                            chunk_a();
+                        let a_first = (done / CHUNK).is_multiple_of(2);
+                        if !a_first {
+                            timed_chunk(&mut b, k, strip_b, &mut ps_b, &mut cpu_b);
+                        }
+                        timed_chunk(&mut a, k, false, &mut ps_a, &mut cpu_a);
+                        if a_first {
+                            timed_chunk(&mut b, k, strip_b, &mut ps_b, &mut cpu_b);
                         }
                         done += k;
                     }
@@ -335,6 +316,21 @@ impl WithLaw for NativeJob<'_> {
             packed,
         })
     }
+}
+
+/// Steps `w` `k` times (without the optional effect stages if `strip`), adding its
+/// particle-steps to `ps` and the CPU time of this thread to `cpu` (s).
+fn timed_chunk<M: ContactLaw>(w: &mut World<M>, k: u64, strip: bool, ps: &mut f64, cpu: &mut f64) {
+    let t0 = thread_cpu_time();
+    for _ in 0..k {
+        if strip {
+            w.step_without_optional_effects();
+        } else {
+            w.step();
+        }
+        *ps += w.particles.len() as f64;
+    }
+    *cpu += thread_cpu_time() - t0;
 }
 
 fn packing_of(s: &[Sphere]) -> Vec<PackedParticle> {
