@@ -15,6 +15,7 @@ pub mod force_pass;
 pub mod kernel; // performance issue
 pub mod neighbour;
 pub mod particles;
+pub mod split_fill; // performance issue: rebuild arrays written by the thread that reads them
 pub mod team;
 pub mod walls;
 pub mod watchdog;

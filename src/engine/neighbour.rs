@@ -7,8 +7,10 @@
 //! At a rebuild the particles are first sorted by cell, which keeps neighbours close in memory.
 
 use super::particles::{Particles, ReorderScratch};
+use super::split_fill;
 use super::team::Team;
 use glam::DVec3;
+use std::mem::MaybeUninit;
 
 /// Cell grid over the particles' bounding box; cells hold contiguous index ranges once the
 /// particles are sorted by cell.
@@ -240,7 +242,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let mut order = std::mem::take(&mut self.order);
         self.grid.bin(&p.pos, min_cell, &mut order);
         order.retain(|&o| keep[o as usize]);
-        p.reorder(&order, &mut self.reorder);
+        p.reorder(&order, &mut self.reorder, team);
         // recount the kept particles on the same grid (the cells they were binned into): they
         // stay sorted, cells contiguous
         self.grid.recount(&order);
@@ -256,11 +258,14 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let n = p.len();
         let vector = self.vector_scan && F::NONE;
         for (a, v) in self.soa.iter_mut().enumerate() {
-            v.clear();
-            if vector {
-                v.extend(p.pos.iter().map(|x| x[a]));
-            }
+            let len = if vector { n } else { 0 };
+            split_fill::fill(v, len, team, |d, lo| {
+                for (d, x) in d.iter_mut().zip(&p.pos[lo..]) {
+                    d.write(x[a]);
+                }
+            });
         }
+        split_fill::copy(&mut self.pos_at_build, &p.pos, team);
         let scan = RowScan {
             grid: &self.grid,
             pos: &p.pos,
@@ -292,10 +297,39 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
                     || scan.rows(0..m, row, nbr, hist),
                     || scan.rows(m..n, rb, nb, hb),
                 );
-                let shift = self.nbr.len() as u32;
+                // the second range's entries are copied into the list by the worker (see
+                // split_fill) while this thread lists the first range's owners
+                let (na, nb) = (self.nbr.len(), b.1.len());
+                let shift = na as u32;
                 self.row.extend(b.0[1..].iter().map(|r| r + shift));
-                self.nbr.extend_from_slice(&b.1);
-                self.hist.extend_from_slice(&b.2);
+                self.nbr.reserve(nb);
+                self.hist.reserve(nb);
+                self.owner.clear();
+                self.owner.reserve(na + nb);
+                let (own_a, own_b) = self.owner.spare_capacity_mut()[..na + nb].split_at_mut(na);
+                let nbr_b = &mut self.nbr.spare_capacity_mut()[..nb];
+                let hist_b = &mut self.hist.spare_capacity_mut()[..nb];
+                let row = &self.row[..];
+                team.join(
+                    || owners(own_a, &row[..=m], 0),
+                    || {
+                        owners(own_b, &row[m..], m);
+                        for (d, s) in nbr_b.iter_mut().zip(&b.1) {
+                            d.write(*s);
+                        }
+                        for (d, s) in hist_b.iter_mut().zip(&b.2) {
+                            d.write(*s);
+                        }
+                    },
+                );
+                // SAFETY: all na + nb owner slots (the two parts) and the nb appended entries
+                // of nbr and hist were written just above
+                unsafe {
+                    self.owner.set_len(na + nb);
+                    self.nbr.set_len(na + nb);
+                    self.hist.set_len(na + nb);
+                }
+                return &self.order;
             }
         }
         self.owner.clear();
@@ -303,13 +337,22 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             self.owner
                 .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
         }
-        self.pos_at_build.clear();
-        self.pos_at_build.extend_from_slice(&p.pos);
         &self.order
     }
 
     pub fn pairs(&self) -> usize {
         self.nbr.len()
+    }
+}
+
+/// The owner (row index) of each entry of `rows` (offsets into the whole list, the first
+/// that of row `first`): `dst[k]` for entry `rows[0] + k`.
+fn owners(dst: &mut [MaybeUninit<u32>], rows: &[u32], first: usize) {
+    let base = rows[0] as usize;
+    for (i, w) in rows.windows(2).enumerate() {
+        for d in &mut dst[w[0] as usize - base..w[1] as usize - base] {
+            d.write((first + i) as u32);
+        }
     }
 }
 

@@ -1,5 +1,7 @@
 //! Sphere state as a structure of arrays (one `Vec` per quantity), SI units, f64.
 
+use super::split_fill::permute;
+use super::team::Team;
 use glam::DVec3;
 
 /// All spheres of a simulation. Index order may change at neighbour-list rebuilds (particles are
@@ -89,25 +91,27 @@ impl Particles {
     }
 
     /// Keeps the particles `order[k]` in that order (a permutation or a subset); `scratch`
-    /// buffers are reused so that a rebuild does not allocate once warmed up.
-    pub fn reorder(&mut self, order: &[u32], scratch: &mut ReorderScratch) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32], tmp: &mut Vec<T>) {
-            tmp.clear();
-            tmp.extend(order.iter().map(|&o| v[o as usize]));
-            std::mem::swap(v, tmp);
-        }
+    /// buffers are reused so that a rebuild does not allocate once warmed up. With a team and
+    /// a split point, each thread writes the particles of its own range
+    /// ([`super::split_fill`]).
+    pub fn reorder(
+        &mut self,
+        order: &[u32],
+        scratch: &mut ReorderScratch,
+        team: Option<(&Team, usize)>,
+    ) {
         let s = scratch;
-        apply(&mut self.pos, order, &mut s.v3);
-        apply(&mut self.vel, order, &mut s.v3);
-        apply(&mut self.omega, order, &mut s.v3);
-        apply(&mut self.force, order, &mut s.v3);
-        apply(&mut self.torque, order, &mut s.v3);
-        apply(&mut self.radius, order, &mut s.f);
-        apply(&mut self.mass, order, &mut s.f);
-        apply(&mut self.inv_mass, order, &mut s.f);
-        apply(&mut self.inv_inertia, order, &mut s.f);
-        apply(&mut self.id, order, &mut s.u64);
-        apply(&mut self.material, order, &mut s.u16);
+        permute(&mut self.pos, &mut s.v3, order, team);
+        permute(&mut self.vel, &mut s.v3, order, team);
+        permute(&mut self.omega, &mut s.v3, order, team);
+        permute(&mut self.force, &mut s.v3, order, team);
+        permute(&mut self.torque, &mut s.v3, order, team);
+        permute(&mut self.radius, &mut s.f, order, team);
+        permute(&mut self.mass, &mut s.f, order, team);
+        permute(&mut self.inv_mass, &mut s.f, order, team);
+        permute(&mut self.inv_inertia, &mut s.f, order, team);
+        permute(&mut self.id, &mut s.u64, order, team);
+        permute(&mut self.material, &mut s.u16, order, team);
     }
 }
 
