@@ -92,6 +92,53 @@ fn table_has_native_liggghts_and_its_mpi_job() {
     assert_eq!(serial[11], "-", "the serial run has no speed-up of its own");
 }
 
+/// With two sizes the table ends with each native row's figures over the smaller size's.
+#[test]
+fn two_sizes_give_the_ratio_to_the_smaller() {
+    let r = bench(&[
+        "--sizes",
+        "300,600",
+        "--steps",
+        "200",
+        "--settle",
+        "0.01",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out = String::from_utf8_lossy(&r.stdout);
+    let (table, scaling) = out
+        .split_once("Against N = 300")
+        .unwrap_or_else(|| panic!("no ratio to N = 300 in\n{out}"));
+    // the row of size `n` and engine `engine` (in column `col`) of table `t`
+    let cells = |t: &str, n: &str, col: usize, engine: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| {
+                l.split('|')
+                    .map(|c| c.trim().to_string())
+                    .collect::<Vec<_>>()
+            })
+            .find(|c| c.len() > col && c[1] == n && c[col] == engine)
+            .unwrap_or_else(|| panic!("no row {n} `{engine}` in\n{t}"))
+    };
+    let engine = "native (1 thread, scalar)";
+    let (small, large) = (
+        cells(table, "300", 4, engine),
+        cells(table, "600", 4, engine),
+    );
+    let ratio = cells(scaling, "600", 2, engine);
+    for (c, col) in [(5, 3), (6, 4)] {
+        let want = positive(&large[c]) / positive(&small[c]);
+        let got = positive(&ratio[col]);
+        assert!(
+            (got - want).abs() <= 0.006 * want + 0.005,
+            "{ratio:?}: want {want}"
+        );
+    }
+}
+
 #[test]
 fn bad_rank_counts_are_refused() {
     let r = bench(&["--peers", "liggghts", "--mpi", "0"]);

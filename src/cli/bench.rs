@@ -646,5 +646,58 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             e3(r.wall.map(|t| t.discharge)),
         );
     }
+    scaling(&mut s, rows);
     s
+}
+
+/// With several sizes, each native row's figures over the same row's at the smallest size
+/// (the performance issue's cost-linear-in-N check): CPU time, wall time for two threads.
+fn scaling(s: &mut String, rows: &[Row]) {
+    let Some(n0) = rows.iter().map(|r| r.n).min() else {
+        return;
+    };
+    let native = |r: &&Row| r.peer.is_none();
+    let figure = |r: &Row| r.t.or(r.wall);
+    let pairs: Vec<(&Row, &Row)> = rows
+        .iter()
+        .filter(|r| r.n != n0)
+        .filter(native)
+        .filter_map(|r| {
+            let base = rows.iter().find(|b| b.n == n0 && b.engine == r.engine)?;
+            Some((r, base))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nAgainst N = {n0}: each native row's particle-steps per second over the same row's at \
+         N = {n0} (CPU time; wall time for two threads).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| N | engine | settle / N = {n0} | discharge / N = {n0} |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|");
+    for (r, base) in pairs {
+        let (Some(t), Some(t0)) = (figure(r), figure(base)) else {
+            continue;
+        };
+        let q = |a: f64, b: f64| {
+            if b > 0.0 {
+                format!("{:.2}", a / b)
+            } else {
+                "-".into()
+            }
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            r.n,
+            r.engine,
+            q(t.settle, t0.settle),
+            q(t.discharge, t0.discharge)
+        );
+    }
 }
