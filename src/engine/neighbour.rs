@@ -258,14 +258,10 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let n = p.len();
         let vector = self.vector_scan && F::NONE;
         for (a, v) in self.soa.iter_mut().enumerate() {
-            let len = if vector { n } else { 0 };
-            split_fill::fill(v, len, team, |d, lo| {
-                for (d, x) in d.iter_mut().zip(&p.pos[lo..]) {
-                    d.write(x[a]);
-                }
-            });
+            let src = if vector { &p.pos[..] } else { &[] };
+            split_fill::map(v, src, team, |x| x[a]);
         }
-        split_fill::copy(&mut self.pos_at_build, &p.pos, team);
+        split_fill::map(&mut self.pos_at_build, &p.pos, team, |x| *x);
         let scan = RowScan {
             grid: &self.grid,
             pos: &p.pos,

@@ -21,28 +21,45 @@ pub fn permute<T: Copy + Send + Sync>(
     team: Option<(&Team, usize)>,
 ) {
     let src = &v[..];
-    fill(tmp, order.len(), team, |dst, lo| {
-        for (d, &o) in dst.iter_mut().zip(&order[lo..]) {
-            d.write(src[o as usize]);
-        }
-    });
+    // SAFETY: a part of `first..first + len` is zipped with `order[first..]`, which is at least
+    // as long (the slots are order.len() in all): every slot is written (or `src[o]` panics
+    // first, and `fill` then never sets the length)
+    unsafe {
+        fill(tmp, order.len(), team, |dst, first| {
+            for (d, &o) in dst.iter_mut().zip(&order[first..]) {
+                d.write(src[o as usize]);
+            }
+        })
+    };
     std::mem::swap(v, tmp);
 }
 
-/// Makes `dst` a copy of `src`; with a team, the entries from the split point on are copied by
-/// the worker.
-pub fn copy<T: Copy + Send + Sync>(dst: &mut Vec<T>, src: &[T], team: Option<(&Team, usize)>) {
-    fill(dst, src.len(), team, |d, lo| {
-        for (d, s) in d.iter_mut().zip(&src[lo..]) {
-            d.write(*s);
-        }
-    });
+/// Sets `dst` to `f` of each element of `src`; with a team, the entries from the split point
+/// on are written by the worker.
+pub fn map<S: Sync, T: Send>(
+    dst: &mut Vec<T>,
+    src: &[S],
+    team: Option<(&Team, usize)>,
+    f: impl Fn(&S) -> T + Sync,
+) {
+    // SAFETY: a part of `first..first + len` is zipped with `src[first..]`, which is exactly as
+    // long (the slots are src.len() in all): every slot is written
+    unsafe {
+        fill(dst, src.len(), team, |d, first| {
+            for (d, s) in d.iter_mut().zip(&src[first..]) {
+                d.write(f(s));
+            }
+        })
+    };
 }
 
-/// Sets `v` to `len` elements written by `write(part, first)`, which must write every slot of
-/// `part` (the elements `first..first + part.len()`): once for all of them, or with a team
-/// once on each thread, split at the team's split point.
-pub fn fill<T: Send>(
+/// Sets `v` to `len` elements written by `write(part, first)` (the elements `first..first +
+/// part.len()`): once for all of them, or with a team once on each thread, split at the team's
+/// split point.
+///
+/// # Safety
+/// `write` must initialise every slot of the part it is given (or panic).
+unsafe fn fill<T: Send>(
     v: &mut Vec<T>,
     len: usize,
     team: Option<(&Team, usize)>,
@@ -59,7 +76,8 @@ pub fn fill<T: Send>(
         }
         _ => write(slots, 0),
     }
-    // SAFETY: `write` initialised every slot of 0..len (its contract; the two parts cover it)
+    // SAFETY: `write` initialised every slot of 0..len (the caller's promise; the two parts
+    // cover it), and a panic in it would not have reached here
     unsafe { v.set_len(len) };
 }
 
@@ -79,8 +97,8 @@ mod tests {
             assert_eq!(v, want, "split {split}");
             assert_eq!(tmp, v0, "the old contents are kept for reuse");
             let mut c = vec![9u64; 3];
-            copy(&mut c, &want, Some((&team, split)));
-            assert_eq!(c, want);
+            map(&mut c, &want, Some((&team, split)), |x| x + 1);
+            assert_eq!(c, want.iter().map(|x| x + 1).collect::<Vec<_>>());
         }
         let (mut v, mut tmp) = (v0.clone(), Vec::new());
         permute(&mut v, &mut tmp, &order, None);
