@@ -587,10 +587,6 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
     let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread or rank (wall) | peak RSS per particle |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let e3 = |x: Option<f64>| x.map_or_else(|| "-".to_string(), |v| format!("{v:.3e}"));
-    let ratio = |num: Option<f64>, den: Option<f64>| match (num, den) {
-        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
-        _ => "-".into(),
-    };
     let one_thread =
         |n: usize, k: PairKernel| rows.iter().find(|x| x.n == n && x.native == Some((1, k)));
     let one_rank = |n: usize, e: Engine| rows.iter().find(|x| x.n == n && x.peer == Some((e, 1)));
@@ -684,20 +680,21 @@ fn scaling(s: &mut String, rows: &[Row]) {
         let (Some(t), Some(t0)) = (figure(r), figure(base)) else {
             continue;
         };
-        let q = |a: f64, b: f64| {
-            if b > 0.0 {
-                format!("{:.2}", a / b)
-            } else {
-                "-".into()
-            }
-        };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} |",
             r.n,
             r.engine,
-            q(t.settle, t0.settle),
-            q(t.discharge, t0.discharge)
+            ratio(Some(t.settle), Some(t0.settle)),
+            ratio(Some(t.discharge), Some(t0.discharge))
         );
+    }
+}
+
+/// A table cell `num / den` to two decimals, or "-" without both or with a zero denominator.
+fn ratio(num: Option<f64>, den: Option<f64>) -> String {
+    match (num, den) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
+        _ => "-".into(),
     }
 }
