@@ -130,8 +130,9 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
         let iv = _mm256_maskz_loadu_epi32(mask, owner.as_ptr().add(k) as *const i32);
         let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
-        let xi = gather3(mask, times3(iv), inp.pos);
-        let xj = gather3(mask, times3(jv), inp.pos);
+        let pos = inp.pos.as_ptr() as *const f64;
+        let xi = load3(mask, &lanes_of(iv), pos);
+        let xj = load3(mask, &lanes_of(jv), pos);
         let (ri, rj) = match inp.uniform {
             Some((r, _)) => (_mm512_set1_pd(r), _mm512_set1_pd(r)),
             None => (
@@ -193,13 +194,6 @@ const SPREAD3: [u32; 256] = {
     }
     t
 };
-
-/// 3 a, lane by lane (offsets of x components in arrays of `DVec3` viewed as f64).
-#[inline]
-#[target_feature(enable = "avx512f,avx512vl")]
-pub(super) fn times3(a: __m256i) -> __m256i {
-    _mm256_add_epi32(_mm256_add_epi32(a, a), a)
-}
 
 /// Forces, torques and new histories of one vector of contacts.
 struct Lanes {
@@ -286,16 +280,81 @@ pub(super) unsafe fn gather(mask: __mmask8, idx: __m256i, base: *const f64) -> _
     _mm512_mask_i32gather_pd::<8>(_mm512_setzero_pd(), mask, idx, base)
 }
 
-/// The three components of a `[DVec3]` (repr(C): x, y, z) at the f64 offsets `idx3`.
+/// The eight lanes of an index vector, for [`load3`] and [`store3`].
 #[inline]
-#[target_feature(enable = "avx512f")]
-pub(super) unsafe fn gather3(mask: __mmask8, idx3: __m256i, v: &[DVec3]) -> [__m512d; 3] {
-    let b = v.as_ptr() as *const f64;
+#[target_feature(enable = "avx512f,avx512vl")]
+pub(super) unsafe fn lanes_of(v: __m256i) -> [i32; LANES] {
+    let mut a = [0i32; LANES];
+    _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, v);
+    a
+}
+
+/// The x, y and z of `v[idx[l]]` for the lanes `l` in `mask` (zero in the others), `v` a
+/// `[DVec3]` (repr(C): x, y, z) viewed as f64: the values three gathers at the offsets 3 idx
+/// give, by eight masked three-element loads and a transpose. The loads are what make it
+/// cheap: on this AMD Zen 5 machine a vector of three gathers took 8-10 ns, this 3 ns (the
+/// throw-away micro-benchmark of reports/performance.md, 2026-12-20).
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL; `v + 3 idx[l]` must be valid for reads of 3 f64 for
+/// every lane in `mask` (the others are not read).
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+pub(super) unsafe fn load3(mask: __mmask8, idx: &[i32; LANES], v: *const f64) -> [__m512d; 3] {
+    let p = |l: usize| {
+        let m = ((mask >> l) & 1) * 0b111;
+        _mm256_maskz_loadu_pd(m, v.wrapping_add(3 * idx[l] as usize))
+    };
+    // a_l = [x_l y_l z_l 0 | x_l+4 y_l+4 z_l+4 0]
+    let pair = |l: usize| _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(p(l)), p(l + 4));
+    let (a0, a1, a2, a3) = (pair(0), pair(1), pair(2), pair(3));
+    let xz01 = _mm512_unpacklo_pd(a0, a1); // x0 x1 z0 z1 | x4 x5 z4 z5
+    let y01 = _mm512_unpackhi_pd(a0, a1); // y0 y1 0 0 | y4 y5 0 0
+    let xz23 = _mm512_unpacklo_pd(a2, a3);
+    let y23 = _mm512_unpackhi_pd(a2, a3);
+    let low = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+    let high = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
     [
-        gather(mask, idx3, b),
-        gather(mask, idx3, b.add(1)),
-        gather(mask, idx3, b.add(2)),
+        _mm512_permutex2var_pd(xz01, low, xz23),
+        _mm512_permutex2var_pd(y01, low, y23),
+        _mm512_permutex2var_pd(xz01, high, xz23),
     ]
+}
+
+/// Writes `s[0..3]` lane `l` to the three f64 at `v + 3 idx[l]` for the lanes in `mask` (the
+/// others untouched): what three scatters at the offsets 3 idx do when no two lanes share an
+/// index, by a transpose and eight masked stores (3.3 ns against 9-11 ns for the scatters on
+/// this machine, same micro-benchmark).
+///
+/// # Safety
+/// The CPU must have AVX-512 F and VL; `v + 3 idx[l]` valid for writes of 3 f64 for every
+/// lane in `mask`, and distinct.
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+pub(super) unsafe fn store3(mask: __mmask8, idx: &[i32; LANES], v: *mut f64, s: [__m512d; 3]) {
+    let xy_even = _mm512_unpacklo_pd(s[0], s[1]); // x0 y0 x2 y2 | x4 y4 x6 y6
+    let xy_odd = _mm512_unpackhi_pd(s[0], s[1]); // x1 y1 x3 y3 | x5 y5 x7 y7
+    let z_even = _mm512_unpacklo_pd(s[2], s[2]); // z0 z0 z2 z2 | ...
+    let z_odd = _mm512_unpackhi_pd(s[2], s[2]);
+    let first = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+    let second = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    // [x y z z] of lanes (0, 2), (4, 6), (1, 3), (5, 7)
+    let e0 = _mm512_permutex2var_pd(xy_even, first, z_even);
+    let e1 = _mm512_permutex2var_pd(xy_even, second, z_even);
+    let o0 = _mm512_permutex2var_pd(xy_odd, first, z_odd);
+    let o1 = _mm512_permutex2var_pd(xy_odd, second, z_odd);
+    let put = |l: usize, r: __m256d| {
+        let m = ((mask >> l) & 1) * 0b111;
+        _mm256_mask_storeu_pd(v.wrapping_add(3 * idx[l] as usize), m, r)
+    };
+    put(0, _mm512_castpd512_pd256(e0));
+    put(2, _mm512_extractf64x4_pd::<1>(e0));
+    put(4, _mm512_castpd512_pd256(e1));
+    put(6, _mm512_extractf64x4_pd::<1>(e1));
+    put(1, _mm512_castpd512_pd256(o0));
+    put(3, _mm512_extractf64x4_pd::<1>(o0));
+    put(5, _mm512_castpd512_pd256(o1));
+    put(7, _mm512_extractf64x4_pd::<1>(o1));
 }
 
 /// Eight queue entries from `c` (the queue arrays have room past `len`).
@@ -385,7 +444,8 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     lanes: &mut Lanes,
 ) {
     let (i1, j1) = (load8(&q.i, c), load8(&q.j, c));
-    let (i3, j3, h3) = (times3(i1), times3(j1), times3(load8(&q.k, c)));
+    let eight = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] { a[c..c + LANES].try_into().unwrap() };
+    let (ia, ja, ka) = (eight(&q.i), eight(&q.j), eight(&q.k));
 
     let (ri, rj, mi, mj) = match inp.uniform {
         Some((r, m)) => {
@@ -419,14 +479,18 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
         ),
         None => (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj))),
     };
-    let vi = gather3(mask, i3, inp.vel);
-    let vj = gather3(mask, j3, inp.vel);
+    let (vel, omega) = (
+        inp.vel.as_ptr() as *const f64,
+        inp.omega.as_ptr() as *const f64,
+    );
+    let vi = load3(mask, &ia, vel);
+    let vj = load3(mask, &ja, vel);
     let v_rel = sub3(&vi, &vj);
     let half = _mm512_set1_pd(0.5);
     let c_i = sub(ri, mul(half, delta));
     let c_j = sub(rj, mul(half, delta));
-    let wi = gather3(mask, i3, inp.omega);
-    let wj = gather3(mask, j3, inp.omega);
+    let wi = load3(mask, &ia, omega);
+    let wj = load3(mask, &ja, omega);
 
     // pair constants
     let k = if props.n_materials() == 1 {
@@ -477,16 +541,10 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
         wi,
         wj,
     };
-    let xi0 = [
-        gather(mask, h3, hist),
-        gather(mask, h3, hist.add(1)),
-        gather(mask, h3, hist.add(2)),
-    ];
+    let xi0 = load3(mask, &ka, hist);
     let (force, torque_i, torque_j, s) =
         hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, _mm512_set1_pd(inp.dt));
-    _mm512_mask_i32scatter_pd::<8>(hist, mask, h3, s[0]);
-    _mm512_mask_i32scatter_pd::<8>(hist.add(1), mask, h3, s[1]);
-    _mm512_mask_i32scatter_pd::<8>(hist.add(2), mask, h3, s[2]);
+    store3(mask, &ka, hist, s);
     for a in 0..3 {
         _mm512_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
         _mm512_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);

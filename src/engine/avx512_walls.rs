@@ -12,7 +12,7 @@
 
 #![cfg(target_arch = "x86_64")]
 
-use super::avx512_pairs::{gather, gather3, hertz_history_law, times3, Kinematics, LawConsts};
+use super::avx512_pairs::{gather, hertz_history_law, lanes_of, load3, Kinematics, LawConsts};
 use super::force_pass::{PassInput, WallQueue};
 use crate::laws::PairProps;
 use core::arch::x86_64::*;
@@ -55,7 +55,7 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
         let load = |v: &[f64]| _mm512_maskz_loadu_pd(mask, v.as_ptr().add(s));
         let iv = _mm256_maskz_loadu_epi32(mask, q.particle.as_ptr().add(s));
-        let i3 = times3(iv);
+        let ia = lanes_of(iv);
         let (ri, mi) = match inp.uniform {
             Some((r, m)) => (_mm512_set1_pd(r), _mm512_set1_pd(m)),
             None => (
@@ -69,10 +69,10 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
             delta,
             r_eff: ri,
             m_eff: mi,
-            v_rel: gather3(mask, i3, inp.vel),
+            v_rel: load3(mask, &ia, inp.vel.as_ptr() as *const f64),
             c_i: _mm512_sub_pd(ri, _mm512_mul_pd(half, delta)),
             c_j: zero,
-            wi: gather3(mask, i3, inp.omega),
+            wi: load3(mask, &ia, inp.omega.as_ptr() as *const f64),
             wj: [zero; 3],
         };
         let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
