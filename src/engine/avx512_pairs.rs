@@ -301,8 +301,27 @@ pub(super) unsafe fn lanes_of(v: __m256i) -> [i32; LANES] {
 #[inline]
 #[target_feature(enable = "avx512f,avx512vl")]
 pub(super) unsafe fn load3(mask: __mmask8, idx: &[i32; LANES], v: *const f64) -> [__m512d; 3] {
+    // the lane masks are constants when all lanes are in (nearly always)
+    if mask == 0xff {
+        load3_lanes::<true>(mask, idx, v)
+    } else {
+        load3_lanes::<false>(mask, idx, v)
+    }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn load3_lanes<const ALL: bool>(
+    mask: __mmask8,
+    idx: &[i32; LANES],
+    v: *const f64,
+) -> [__m512d; 3] {
     let p = |l: usize| {
-        let m = ((mask >> l) & 1) * 0b111;
+        let m = if ALL {
+            0b111
+        } else {
+            ((mask >> l) & 1) * 0b111
+        };
         _mm256_maskz_loadu_pd(m, v.wrapping_add(3 * idx[l] as usize))
     };
     // a_l = [x_l y_l z_l 0 | x_l+4 y_l+4 z_l+4 0]
@@ -332,6 +351,21 @@ pub(super) unsafe fn load3(mask: __mmask8, idx: &[i32; LANES], v: *const f64) ->
 #[inline]
 #[target_feature(enable = "avx512f,avx512vl")]
 pub(super) unsafe fn store3(mask: __mmask8, idx: &[i32; LANES], v: *mut f64, s: [__m512d; 3]) {
+    if mask == 0xff {
+        store3_lanes::<true>(mask, idx, v, s)
+    } else {
+        store3_lanes::<false>(mask, idx, v, s)
+    }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn store3_lanes<const ALL: bool>(
+    mask: __mmask8,
+    idx: &[i32; LANES],
+    v: *mut f64,
+    s: [__m512d; 3],
+) {
     let xy_even = _mm512_unpacklo_pd(s[0], s[1]); // x0 y0 x2 y2 | x4 y4 x6 y6
     let xy_odd = _mm512_unpackhi_pd(s[0], s[1]); // x1 y1 x3 y3 | x5 y5 x7 y7
     let z_even = _mm512_unpacklo_pd(s[2], s[2]); // z0 z0 z2 z2 | ...
@@ -344,7 +378,11 @@ pub(super) unsafe fn store3(mask: __mmask8, idx: &[i32; LANES], v: *mut f64, s: 
     let o0 = _mm512_permutex2var_pd(xy_odd, first, z_odd);
     let o1 = _mm512_permutex2var_pd(xy_odd, second, z_odd);
     let put = |l: usize, r: __m256d| {
-        let m = ((mask >> l) & 1) * 0b111;
+        let m = if ALL {
+            0b111
+        } else {
+            ((mask >> l) & 1) * 0b111
+        };
         _mm256_mask_storeu_pd(v.wrapping_add(3 * idx[l] as usize), m, r)
     };
     put(0, _mm512_castpd512_pd256(e0));
