@@ -1,12 +1,13 @@
-//! The AVX-512 kernel (the pair contacts and, with one material, the wall contact law) against
-//! the scalar one (performance issue). The kernel performs the
-//! scalar code's IEEE operations in the scalar code's order, so the two must give identical
-//! bits: step by step (positions, velocities, forces, torques, contact histories) and over a
-//! whole discharge (identical output files). Identical bits are the strongest form of "agree to
-//! round-off and are statistically equivalent"; the regression gate needs no separate check.
+//! The vector kernels against the scalar one (performance issue): the AVX-512 kernel (the pair
+//! contacts and, with one material, the wall contact law and the kicks) and the AVX2 kernel
+//! (the pair contacts). Each performs the scalar code's IEEE operations in the scalar code's
+//! order, so they must give identical bits: step by step (positions, velocities, forces,
+//! torques, contact histories) and over a whole discharge (identical output files). Identical
+//! bits are the strongest form of "agree to round-off and are statistically equivalent"; the
+//! regression gate needs no separate check.
 //!
-//! On a CPU without AVX-512 the kernel cannot run: the comparisons then say so on stdout and
-//! check only that asking for the kernel is a clear error.
+//! A kernel the CPU lacks cannot run: its comparisons then say so on stdout and check only
+//! that asking for it is a clear error.
 
 mod common;
 
@@ -30,19 +31,27 @@ fn with_kernel<M: ContactLaw>(
     w
 }
 
-/// True if the vector kernel can run here; otherwise prints why and checks the error.
-fn vector_kernel_here<M: ContactLaw>(setup: &Setup, law: M) -> bool {
-    if PairKernel::Avx512.cpu_supports() {
-        return true;
+/// The vector kernels that can run here; for each one that cannot, prints why and checks the
+/// error.
+fn vector_kernels_here<M: ContactLaw>(setup: &Setup, law: M) -> Vec<PairKernel> {
+    let mut here = Vec::new();
+    for (kernel, feature) in [(PairKernel::Avx512, "AVX-512"), (PairKernel::Avx2, "AVX2")] {
+        if kernel.cpu_supports() {
+            here.push(kernel);
+            continue;
+        }
+        let mut w = build_world(setup, law, &insertion_spheres(setup)).unwrap();
+        let before = w.kernel();
+        let err = w.set_kernel(KernelChoice::Fixed(kernel)).unwrap_err();
+        assert!(err.contains(feature), "{err}");
+        assert_eq!(
+            w.kernel(),
+            before,
+            "a refused kernel must leave the kernel unchanged"
+        );
+        println!("NOT MEASURED: this CPU has no {feature}, that kernel was not compared");
     }
-    let mut w = build_world(setup, law, &insertion_spheres(setup)).unwrap();
-    let err = w
-        .set_kernel(KernelChoice::Fixed(PairKernel::Avx512))
-        .unwrap_err();
-    assert!(err.contains("AVX-512"), "{err}");
-    assert_eq!(w.kernel(), PairKernel::Scalar);
-    println!("NOT MEASURED: this CPU has no AVX-512, the vector kernel was not compared");
-    false
+    here
 }
 
 /// Steps both worlds `closed` steps with the gate closed and `open` steps after it opens,
@@ -88,58 +97,60 @@ fn assert_same_bits<M: ContactLaw>(
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_step_by_step() {
     let setup = gate_small_setup();
-    if !vector_kernel_here(&setup, FRICTIONAL) {
-        return;
-    }
+    let kernels = vector_kernels_here(&setup, FRICTIONAL);
     let spheres = gate_small_packed(&setup);
-    // the default law of a zero-age scene is the one the kernel implements: auto picks it
+    // the default law of a zero-age scene is the one the kernels implement: auto picks the
+    // fastest this CPU has
     let auto: World<Frictional> = build_world(&setup, FRICTIONAL, &spheres).unwrap();
-    assert_eq!(auto.kernel(), PairKernel::Avx512);
-    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
-    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
-    let touching = assert_same_bits(&mut s, &mut v, 300, 3000);
-    let exits = v.exits.len();
-    println!(
-        "MEASURED 3300 steps, {touching} contact-steps with history, {exits} exits: identical bits"
+    assert_eq!(
+        auto.kernel(),
+        kernels.first().copied().unwrap_or(PairKernel::Scalar)
     );
-    assert!(
-        touching > 3300 * 1000,
-        "too few contacts exercised: {touching}"
-    );
-    assert!(
-        exits > 0,
-        "the discharge did not start: no flowing contacts compared"
-    );
+    for kernel in kernels {
+        let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+        let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, 1);
+        let touching = assert_same_bits(&mut s, &mut v, 300, 3000);
+        let exits = v.exits.len();
+        println!(
+            "MEASURED {}: 3300 steps, {touching} contact-steps with history, {exits} exits: \
+             identical bits",
+            kernel.name()
+        );
+        assert!(
+            touching > 3300 * 1000,
+            "too few contacts exercised: {touching}"
+        );
+        assert!(
+            exits > 0,
+            "the discharge did not start: no flowing contacts compared"
+        );
+    }
 }
 
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_on_two_threads_and_with_the_attractive_force_kept() {
     let setup = gate_small_setup();
-    if !vector_kernel_here(&setup, FRICTIONAL) {
-        return;
-    }
     let spheres = gate_small_packed(&setup);
-    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 2);
-    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 2);
-    assert_same_bits(&mut s, &mut v, 100, 200);
-    // LIGGGHTS `limitForce off`: the other instantiation of the kernel
-    let keep = ContactModel {
-        normal: HertzMindlin::<true>,
-        tangential: TotalHistory,
-        rolling: NoRolling,
-    };
-    let mut s = with_kernel(&setup, keep, &spheres, PairKernel::Scalar, 1);
-    let mut v = with_kernel(&setup, keep, &spheres, PairKernel::Avx512, 1);
-    assert_same_bits(&mut s, &mut v, 100, 200);
+    for kernel in vector_kernels_here(&setup, FRICTIONAL) {
+        let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 2);
+        let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, 2);
+        assert_same_bits(&mut s, &mut v, 100, 200);
+        // LIGGGHTS `limitForce off`: the other instantiation of the kernel
+        let keep = ContactModel {
+            normal: HertzMindlin::<true>,
+            tangential: TotalHistory,
+            rolling: NoRolling,
+        };
+        let mut s = with_kernel(&setup, keep, &spheres, PairKernel::Scalar, 1);
+        let mut v = with_kernel(&setup, keep, &spheres, kernel, 1);
+        assert_same_bits(&mut s, &mut v, 100, 200);
+    }
 }
 
 /// Two particle materials: the kernel gathers the pair constants per lane.
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
     let setup = gate_small_setup();
-    if !vector_kernel_here(&setup, FRICTIONAL) {
-        return;
-    }
     let spheres = gate_small_packed(&setup);
     let two_materials = |w: &mut World<Frictional>| {
         let p = *w.props.pair(0, 0);
@@ -156,11 +167,13 @@ fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
             *m = (i % 3 == 0) as u16;
         }
     };
-    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
-    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
-    two_materials(&mut s);
-    two_materials(&mut v);
-    assert_same_bits(&mut s, &mut v, 100, 200);
+    for kernel in vector_kernels_here(&setup, FRICTIONAL) {
+        let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+        let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, 1);
+        two_materials(&mut s);
+        two_materials(&mut v);
+        assert_same_bits(&mut s, &mut v, 100, 200);
+    }
 }
 
 /// Unequal spheres: the kernel gathers radii and masses per lane (with equal spheres it
@@ -168,17 +181,16 @@ fn the_vector_kernel_gives_the_scalar_bits_with_two_materials() {
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_with_unequal_spheres() {
     let setup = gate_small_setup();
-    if !vector_kernel_here(&setup, FRICTIONAL) {
-        return;
-    }
     let mut spheres = gate_small_packed(&setup);
     for s in spheres.iter_mut().step_by(3) {
         s.radius *= 0.9;
     }
-    let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
-    let mut v = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Avx512, 1);
-    let touching = assert_same_bits(&mut s, &mut v, 100, 400);
-    assert!(touching > 500 * 200, "too few contacts: {touching}");
+    for kernel in vector_kernels_here(&setup, FRICTIONAL) {
+        let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, 1);
+        let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, 1);
+        let touching = assert_same_bits(&mut s, &mut v, 100, 400);
+        assert!(touching > 500 * 200, "too few contacts: {touching}");
+    }
 }
 
 fn freshdem(args: &[&str]) -> std::process::Output {
@@ -190,10 +202,6 @@ fn freshdem(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn a_whole_discharge_is_identical_with_either_kernel() {
-    if !PairKernel::Avx512.cpu_supports() {
-        println!("NOT MEASURED: this CPU has no AVX-512, the vector kernel was not compared");
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let scene = "reference_inputs/vfunnel_small.toml";
     let run = |kernel: &str| {
@@ -210,18 +218,33 @@ fn a_whole_discharge_is_identical_with_either_kernel() {
         assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
         out
     };
-    let (s, v) = (run("scalar"), run("avx512"));
-    for f in ["packing.csv", "discharge.csv", "exits.csv"] {
-        assert_eq!(
-            std::fs::read(s.join(f)).unwrap(),
-            std::fs::read(v.join(f)).unwrap(),
-            "{f} differs between the scalar and the vector kernel"
+    let s = run("scalar");
+    let kernels = [PairKernel::Avx512, PairKernel::Avx2];
+    for kernel in kernels.into_iter().filter(|k| k.cpu_supports()) {
+        let v = run(kernel.name());
+        for f in ["packing.csv", "discharge.csv", "exits.csv"] {
+            assert_eq!(
+                std::fs::read(s.join(f)).unwrap(),
+                std::fs::read(v.join(f)).unwrap(),
+                "{f} differs between the scalar and the {} kernel",
+                kernel.name()
+            );
+        }
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(v.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["pair_kernel"], kernel.name());
+        assert_eq!(summary["outcome"], "empty");
+        println!(
+            "MEASURED {}: whole discharge, identical output files",
+            kernel.name()
         );
     }
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(v.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["pair_kernel"], "avx512");
-    assert_eq!(summary["outcome"], "empty");
+    for kernel in kernels.into_iter().filter(|k| !k.cpu_supports()) {
+        println!(
+            "NOT MEASURED: this CPU cannot run the {} kernel, it was not compared",
+            kernel.name()
+        );
+    }
 }
 
 #[test]
@@ -239,11 +262,11 @@ fn a_law_the_kernel_does_not_implement_runs_scalar_and_a_bad_kernel_is_an_error(
         PairKernel::Scalar,
         "auto must fall back to scalar"
     );
-    let err = w
-        .set_kernel(KernelChoice::Fixed(PairKernel::Avx512))
-        .unwrap_err();
-    assert!(err.contains("avx512"), "{err}");
-    assert_eq!(w.kernel(), PairKernel::Scalar);
+    for kernel in [PairKernel::Avx512, PairKernel::Avx2] {
+        let err = w.set_kernel(KernelChoice::Fixed(kernel)).unwrap_err();
+        assert!(err.contains(kernel.name()), "{err}");
+        assert_eq!(w.kernel(), PairKernel::Scalar);
+    }
 
     let r = freshdem(&[
         "run",
@@ -256,7 +279,7 @@ fn a_law_the_kernel_does_not_implement_runs_scalar_and_a_bad_kernel_is_an_error(
     assert!(!r.status.success());
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
-        err.contains("--kernel") && err.contains("auto, scalar or avx512"),
+        err.contains("--kernel") && err.contains("auto, scalar, avx2 or avx512"),
         "{err}"
     );
     let dir = tempfile::tempdir().unwrap();

@@ -49,7 +49,7 @@ pub struct BenchArgs {
     /// Native thread counts to time (1, 2 or both: "1,2")
     #[arg(long, value_delimiter = ',', default_value = "1")]
     pub threads: Vec<usize>,
-    /// Pair kernels to time: scalar, avx512, or auto (every one this CPU has)
+    /// Pair kernels to time: scalar, avx2, avx512, or auto (every one this CPU has)
     #[arg(long, value_delimiter = ',', default_value = "auto")]
     pub kernels: Vec<String>,
     /// Write the table as Markdown here
@@ -77,12 +77,12 @@ struct NativeTimes {
 }
 
 /// The kernels `--kernels` names, in timing order (scalar first: the reference of the vector
-/// kernel's speed-up).
+/// kernels' speed-up; the fastest last).
 fn kernels_of(names: &[String]) -> Result<Vec<PairKernel>> {
     let mut out = Vec::new();
     for s in names.iter().map(|s| s.trim()).filter(|s| !s.is_empty()) {
         let ks: Vec<PairKernel> = match s.parse::<KernelChoice>() {
-            Ok(KernelChoice::Auto) => [PairKernel::Scalar, PairKernel::Avx512]
+            Ok(KernelChoice::Auto) => [PairKernel::Scalar, PairKernel::Avx2, PairKernel::Avx512]
                 .into_iter()
                 .filter(|k| k.cpu_supports())
                 .collect(),
@@ -100,7 +100,7 @@ fn kernels_of(names: &[String]) -> Result<Vec<PairKernel>> {
             "--kernels: expected at least one kernel".into(),
         ));
     }
-    out.sort_by_key(|k| *k != PairKernel::Scalar);
+    out.sort_by_key(|k| k.rank());
     Ok(out)
 }
 

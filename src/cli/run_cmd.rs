@@ -39,7 +39,7 @@ pub struct RunArgs {
     /// with one to round-off and statistically, not bit for bit)
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// Code of the particle–particle contacts: auto, scalar or avx512 (overrides the scene's
+    /// Code of the particle–particle contacts: auto, scalar, avx2 or avx512 (overrides the scene's
     /// parallel.kernel; all give identical bits)
     #[arg(long, value_name = "KERNEL")]
     pub kernel: Option<String>,

@@ -26,6 +26,10 @@ pub struct PassInput<'a> {
     /// Evaluate the pairs with the AVX-512 kernel ([`super::avx512_pairs`]); the caller checked
     /// that the CPU has it. Ignored for a law the kernel does not implement.
     pub vector: bool,
+    /// Evaluate the pairs with the AVX2 kernel ([`super::avx2_pairs`]; pairs only, the walls
+    /// and kicks stay scalar); the caller checked that the CPU has it. Ignored for a law the
+    /// kernel does not implement, and when `vector` is set.
+    pub avx2: bool,
     /// `Some((radius, mass))` when every sphere has this radius and mass: the vector kernel
     /// then broadcasts them instead of gathering them per pair ([`uniform_spheres`]).
     pub uniform: Option<(f64, f64)>,
@@ -121,7 +125,8 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
         out.torque[k] = DVec3::ZERO;
     }
     // particle–particle
-    if !(inp.vector && vector_pairs::<M, SPILL>(props, inp, &mut rows, out)) {
+    let vector = (inp.vector || inp.avx2) && vector_pairs::<M, SPILL>(props, inp, &mut rows, out);
+    if !vector {
         scalar_pairs::<M, SPILL>(law, props, inp, rows, out);
     }
     // particle–wall
@@ -231,8 +236,8 @@ fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
     }
 }
 
-/// The pair contacts with the AVX-512 kernel when it implements `M`; false (nothing done)
-/// when it does not.
+/// The pair contacts with the AVX-512 kernel (`inp.vector`) or else the AVX2 one when it
+/// implements `M`; false (nothing done) when it does not.
 #[inline(always)]
 fn vector_pairs<M: ContactLaw, const SPILL: bool>(
     props: &PropTable,
@@ -256,18 +261,22 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
         // SAFETY: the caller set `vector` only after `cpu_supports()`; `hist` covers the
         // entries row[lo]..row[hi] (3 f64 each, checked above) and is borrowed mutably by
         // `rows` for the duration of the call.
-        match M::VECTOR_HERTZ {
-            Some(true) => unsafe {
-                super::avx512_pairs::hertz_history_pairs::<true, SPILL>(
-                    props, inp, rows.row, rows.nbr, rows.owner, hist, out,
-                )
+        let (row, nbr, owner) = (rows.row, rows.nbr, rows.owner);
+        use super::{avx2_pairs as avx2, avx512_pairs as avx512};
+        match (M::VECTOR_HERTZ, inp.vector) {
+            (Some(true), true) => unsafe {
+                avx512::hertz_history_pairs::<true, SPILL>(props, inp, row, nbr, owner, hist, out)
             },
-            Some(false) => unsafe {
-                super::avx512_pairs::hertz_history_pairs::<false, SPILL>(
-                    props, inp, rows.row, rows.nbr, rows.owner, hist, out,
-                )
+            (Some(false), true) => unsafe {
+                avx512::hertz_history_pairs::<false, SPILL>(props, inp, row, nbr, owner, hist, out)
             },
-            None => return false,
+            (Some(true), false) => unsafe {
+                avx2::hertz_history_pairs::<true, SPILL>(props, inp, row, nbr, owner, hist, out)
+            },
+            (Some(false), false) => unsafe {
+                avx2::hertz_history_pairs::<false, SPILL>(props, inp, row, nbr, owner, hist, out)
+            },
+            (None, _) => return false,
         }
         true
     }

@@ -1,13 +1,15 @@
-//! Which code evaluates the particle–particle contacts: the scalar reference loop, or the
+//! Which code evaluates the particle–particle contacts: the scalar reference loop, the
 //! AVX-512 kernel ([`super::avx512_pairs`]; with one particle material also the wall contact
-//! law, [`super::avx512_walls`]) where the CPU has it and the contact law is one it
-//! implements. Chosen at run time; both give identical bits, so the choice is about speed only.
+//! law, [`super::avx512_walls`], and the kicks, [`super::avx512_kick`]) or the AVX2 kernel
+//! ([`super::avx2_pairs`], the pairs only) where the CPU has it and the contact law is one it
+//! implements. Chosen at run time; all give identical bits, so the choice is about speed only.
 
 use crate::laws::ContactLaw;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PairKernel {
     Scalar,
+    Avx2,
     Avx512,
 }
 
@@ -15,6 +17,7 @@ impl PairKernel {
     pub fn name(self) -> &'static str {
         match self {
             PairKernel::Scalar => "scalar",
+            PairKernel::Avx2 => "avx2",
             PairKernel::Avx512 => "avx512",
         }
     }
@@ -24,9 +27,11 @@ impl PairKernel {
         match self {
             PairKernel::Scalar => true,
             #[cfg(target_arch = "x86_64")]
+            PairKernel::Avx2 => super::avx2_pairs::cpu_supports(),
+            #[cfg(target_arch = "x86_64")]
             PairKernel::Avx512 => super::avx512_pairs::cpu_supports(),
             #[cfg(not(target_arch = "x86_64"))]
-            PairKernel::Avx512 => false,
+            PairKernel::Avx2 | PairKernel::Avx512 => false,
         }
     }
 
@@ -34,29 +39,40 @@ impl PairKernel {
     pub fn unavailable_for<M: ContactLaw>(self) -> Option<&'static str> {
         match self {
             PairKernel::Scalar => None,
+            PairKernel::Avx2 if !self.cpu_supports() => {
+                Some("this CPU lacks AVX2 (see the flags in /proc/cpuinfo)")
+            }
             PairKernel::Avx512 if !self.cpu_supports() => {
                 Some("this CPU lacks AVX-512 F or VL (see the flags in /proc/cpuinfo)")
             }
-            PairKernel::Avx512 if M::VECTOR_HERTZ.is_none() => Some(
-                "the AVX-512 kernel implements hertz_mindlin with tangential = \"total\" and no \
+            _ if M::VECTOR_HERTZ.is_none() => Some(
+                "the vector kernels implement hertz_mindlin with tangential = \"total\" and no \
                  rolling_resistance only",
             ),
-            PairKernel::Avx512 => None,
+            _ => None,
         }
     }
 
     /// The fastest kernel that runs law `M` on this CPU.
     pub fn best_for<M: ContactLaw>() -> Self {
-        if PairKernel::Avx512.unavailable_for::<M>().is_none() {
-            PairKernel::Avx512
-        } else {
-            PairKernel::Scalar
+        [PairKernel::Avx512, PairKernel::Avx2]
+            .into_iter()
+            .find(|k| k.unavailable_for::<M>().is_none())
+            .unwrap_or(PairKernel::Scalar)
+    }
+
+    /// Slowest first: the scalar reference, then AVX2, then AVX-512.
+    pub fn rank(self) -> u8 {
+        match self {
+            PairKernel::Scalar => 0,
+            PairKernel::Avx2 => 1,
+            PairKernel::Avx512 => 2,
         }
     }
 }
 
 /// A kernel choice as given on a command line: `auto` (the best for the law on this CPU),
-/// `scalar` or `avx512`.
+/// `scalar`, `avx2` or `avx512`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum KernelChoice {
     #[default]
@@ -70,9 +86,10 @@ impl std::str::FromStr for KernelChoice {
         match s {
             "auto" => Ok(KernelChoice::Auto),
             "scalar" => Ok(KernelChoice::Fixed(PairKernel::Scalar)),
+            "avx2" => Ok(KernelChoice::Fixed(PairKernel::Avx2)),
             "avx512" => Ok(KernelChoice::Fixed(PairKernel::Avx512)),
             _ => Err(format!(
-                "unknown pair kernel '{s}': expected auto, scalar or avx512"
+                "unknown pair kernel '{s}': expected auto, scalar, avx2 or avx512"
             )),
         }
     }

@@ -469,7 +469,8 @@ impl<M: ContactLaw> World<M> {
             gravity: self.gravity,
             dt: self.dt,
             vector: self.kernel == PairKernel::Avx512,
-            uniform: if self.kernel == PairKernel::Avx512 {
+            avx2: self.kernel == PairKernel::Avx2,
+            uniform: if self.kernel != PairKernel::Scalar {
                 uniform_spheres(&p.radius, &p.mass)
             } else {
                 None

@@ -412,7 +412,7 @@ pub struct ParallelSpec {
     #[serde(default = "d_threads")]
     pub threads: usize,
     /// Code of the particle–particle contacts: "auto" (AVX-512 where the CPU and the contact
-    /// law allow it), "scalar" or "avx512" (`engine::kernel`). All give identical bits.
+    /// law allow it), "scalar", "avx2" or "avx512" (`engine::kernel`). All give identical bits.
     #[serde(default = "d_kernel")]
     pub kernel: String,
 }

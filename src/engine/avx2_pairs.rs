@@ -1,0 +1,633 @@
+//! The particle–particle part of the force pass, four contacts per AVX2 vector: the kernel for
+//! the x86-64 CPUs without AVX-512 (AMD Zen 1–3, Intel client cores).
+//!
+//! It implements the composition [`super::avx512_pairs`] implements, with that module's
+//! equations, sign convention and units (the Hertz normal part, [`crate::laws::HertzMindlin`],
+//! either clamp, with the total-history tangential part, [`crate::laws::TotalHistory`], and no
+//! rolling part: LIGGGHTS `model hertz tangential history`; Hertz 1882, Mindlin 1949, Tsuji et
+//! al. 1992 eq. 13, Cundall & Strack 1979):
+//!
+//! ```text
+//!   n = (x_i - x_j)/|x_i - x_j|,  delta = r_i + r_j - |x_i - x_j|  (m, > 0 touching)
+//!   S_n = 2 E* sqrt(R* delta),  S_t = 8 G* sqrt(R* delta),  k_n = 4/3 E* sqrt(R* delta)
+//!   gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*),  gamma_t = gamma_n sqrt(S_t/S_n)
+//!   F_n = max(0, k_n delta - gamma_n v_n)      (N, repulsion positive)
+//!   xi <- xi + v_t dt, projected on the tangent plane;  F_t = -S_t xi, capped at mu |F_n|
+//! ```
+//!
+//! Same operations, same order: every lane performs the scalar code's IEEE operations in the
+//! scalar code's order (no fused multiply-add, correctly rounded square roots and divisions),
+//! and the forces are added to the particles in the scalar code's order, so this kernel, the
+//! AVX-512 one and the scalar loop give identical bits (`tests/vector_kernel.rs`).
+//!
+//! How, where AVX2 lacks what the AVX-512 kernel uses: the list entries are scanned four at a
+//! time across row ends; a three-element row (x, y, z of a particle) is read by a masked load
+//! and four rows are transposed into x, y and z vectors (no gathers for vector quantities); the
+//! touching entries are compressed by a permutation from a 16-entry table (AVX2 has no
+//! compress); the histories of the four entries, contiguous, are cleared for the entries that
+//! do not touch by a blend with zero of three whole vectors.
+
+#![cfg(target_arch = "x86_64")]
+
+use super::avx512_pairs::LawConsts;
+use super::force_pass::{PassInput, PassOutput};
+use crate::laws::hertz_mindlin::SQRT_5_6;
+use crate::laws::{PairProps, PropTable};
+use core::arch::x86_64::*;
+use glam::DVec3;
+
+/// Whether this CPU runs the kernel (AVX2).
+pub fn cpu_supports() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
+const LANES: usize = 4;
+/// Touching pairs queued before they are evaluated (a multiple of 2 vectors).
+const QUEUE: usize = 64;
+/// Room for one more vector of entries past a full queue (and for a second vector's reads).
+const QUEUE_CAP: usize = QUEUE + 2 * LANES;
+
+/// f64 stride of [`PairProps`] in the property table, for gathers.
+const PROPS_STRIDE: usize = core::mem::size_of::<PairProps>() / 8;
+
+/// Queued touching pairs: particle indices i, j, list entry k (from the first entry of the
+/// pass) and the separation x_i - x_j the scan computed, in list order.
+struct Queue {
+    len: usize,
+    i: [i32; QUEUE_CAP],
+    j: [i32; QUEUE_CAP],
+    k: [i32; QUEUE_CAP],
+    d: [[f64; QUEUE_CAP]; 3],
+}
+
+/// For each 4-bit mask, the 32-bit lane indices that move the selected lanes to the front (in
+/// order) under `_mm256_permutevar8x32_epi32`: as 32-bit lanes (i, j, k) and as pairs of them
+/// (one f64).
+const COMPRESS32: [[i32; 8]; 16] = compress_table(false);
+const COMPRESS64: [[i32; 8]; 16] = compress_table(true);
+
+const fn compress_table(wide: bool) -> [[i32; 8]; 16] {
+    let mut t = [[0i32; 8]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut w = 0;
+        let mut l: i32 = 0;
+        while l < 4 {
+            if m & (1 << l) != 0 {
+                if wide {
+                    t[m][2 * w] = 2 * l;
+                    t[m][2 * w + 1] = 2 * l + 1;
+                } else {
+                    t[m][w] = l;
+                }
+                w += 1;
+            }
+            l += 1;
+        }
+        m += 1;
+    }
+    t
+}
+
+/// For each 4-bit mask of entries, all-ones in the f64 of the three vectors holding the four
+/// entries' histories (3 f64 each, contiguous) that belong to a masked entry.
+const SPREAD3: [[[i64; 4]; 3]; 16] = {
+    let mut t = [[[0i64; 4]; 3]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut e = 0;
+        while e < 12 {
+            if m & (1 << (e / 3)) != 0 {
+                t[m][e / 4][e % 4] = -1;
+            }
+            e += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
+/// loop of [`super::force_pass::run_pass`] computes them. `owner[k]` is the row of entry `k`;
+/// `hist` points at the history of list entry `row[lo]`, three f64 (the tangential
+/// displacement, m) per entry.
+///
+/// # Safety
+/// The CPU must support AVX2 ([`cpu_supports`]); `hist` must be valid for reads and writes of
+/// 3 f64 per list entry of the rows; `row`, `nbr`, `owner` (as long as `nbr`) must index
+/// `inp`'s arrays, which must have fewer than 2^31 / 3 entries.
+#[target_feature(enable = "avx2")]
+pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    row: &[u32],
+    nbr: &[u32],
+    owner: &[u32],
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+) {
+    let lo = out.lo;
+    let hi = lo + out.force.len();
+    let hist_base = row[lo] as usize;
+    let mut q = Queue {
+        len: 0,
+        i: [0; QUEUE_CAP],
+        j: [0; QUEUE_CAP],
+        k: [0; QUEUE_CAP],
+        d: [[0.0; QUEUE_CAP]; 3],
+    };
+    let single = LawConsts::of(props.pair(0, 0));
+    let zero = _mm256_setzero_pd();
+    let pos = inp.pos.as_ptr() as *const f64;
+    // which touch: the scalar test `dist2 >= rs^2` negated, NaN counting as touching as there
+    let (first, last) = (row[lo] as usize, row[hi] as usize);
+    let mut k = first;
+    while k < last {
+        let m = (last - k).min(LANES);
+        // the lanes past the range's end repeat the last entry (valid indices) and are dropped
+        let lane = |a: &[u32], l: usize| a[k + l.min(m - 1)] as i32;
+        let ia = [
+            lane(owner, 0),
+            lane(owner, 1),
+            lane(owner, 2),
+            lane(owner, 3),
+        ];
+        let ja = [lane(nbr, 0), lane(nbr, 1), lane(nbr, 2), lane(nbr, 3)];
+        let xi = load3(&ia, pos);
+        let xj = load3(&ja, pos);
+        let (ri, rj) = match inp.uniform {
+            Some((r, _)) => (_mm256_set1_pd(r), _mm256_set1_pd(r)),
+            None => (
+                gather(&ia, inp.radius.as_ptr()),
+                gather(&ja, inp.radius.as_ptr()),
+            ),
+        };
+        let d = sub3(&xi, &xj);
+        let rs = add(ri, rj);
+        let in_range = (1u32 << m) - 1;
+        let touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs)))
+            as u32
+            & in_range;
+        // not touching: a new contact starts without history (LIGGGHTS)
+        let apart = in_range & !touch;
+        if apart != 0 {
+            let h = hist.add(3 * (k - hist_base));
+            if m == LANES {
+                // the four entries' histories are contiguous: 3 vectors, blended with zero
+                let masks = &SPREAD3[apart as usize];
+                for (v, mask) in masks.iter().enumerate() {
+                    let p = h.add(LANES * v);
+                    let keep = _mm256_loadu_pd(p);
+                    let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
+                    _mm256_storeu_pd(p, _mm256_blendv_pd(keep, zero, _mm256_castsi256_pd(clear)));
+                }
+            } else {
+                for l in (0..m).filter(|l| apart & (1 << l) != 0) {
+                    core::ptr::write_bytes(h.add(3 * l), 0, 3);
+                }
+            }
+        }
+        // compressed in registers, stored whole (the queue has room)
+        let n = q.len;
+        let perm32 = _mm256_loadu_si256(COMPRESS32[touch as usize].as_ptr() as *const __m256i);
+        let perm64 = _mm256_loadu_si256(COMPRESS64[touch as usize].as_ptr() as *const __m256i);
+        let kv = [0, 1, 2, 3].map(|l| (k - hist_base + l) as i32);
+        for (src, dst) in [(&ia, &mut q.i), (&ja, &mut q.j), (&kv, &mut q.k)] {
+            let v = _mm256_castsi128_si256(_mm_loadu_si128(src.as_ptr() as *const __m128i));
+            let c = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(v, perm32));
+            _mm_storeu_si128(dst.as_mut_ptr().add(n) as *mut __m128i, c);
+        }
+        for (a, da) in d.iter().enumerate() {
+            let c = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(*da), perm64);
+            _mm256_storeu_pd(q.d[a].as_mut_ptr().add(n), _mm256_castsi256_pd(c));
+        }
+        q.len += touch.count_ones() as usize;
+        if q.len >= QUEUE {
+            evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+            q.len = 0;
+        }
+        k += LANES;
+    }
+    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+}
+
+/// Forces, torques and new histories of one vector of contacts.
+struct Lanes {
+    f: [[f64; LANES]; 3],
+    ti: [[f64; LANES]; 3],
+    tj: [[f64; LANES]; 3],
+}
+
+#[target_feature(enable = "avx2")]
+unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+    q: &Queue,
+    single: &LawConsts,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+    hi: usize,
+) {
+    let new_lanes = || Lanes {
+        f: [[0.0; LANES]; 3],
+        ti: [[0.0; LANES]; 3],
+        tj: [[0.0; LANES]; 3],
+    };
+    let (mut a, mut b) = (new_lanes(), new_lanes());
+    // two vectors per round: their square-root and division chains are independent, so the
+    // core overlaps them; the forces are still added in queue order
+    let mut c = 0;
+    while c < q.len {
+        let m = (q.len - c).min(LANES);
+        contact_lanes::<KEEP_ATTRACTIVE>(q, c, m, single, props, inp, hist, &mut a);
+        let m2 = (q.len - c - m).min(LANES);
+        if m2 > 0 {
+            contact_lanes::<KEEP_ATTRACTIVE>(q, c + LANES, m2, single, props, inp, hist, &mut b);
+        }
+        add_lanes::<SPILL>(q, c, m, &a, out, hi);
+        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
+        c += 2 * LANES;
+    }
+}
+
+/// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
+/// particles, in queue order.
+#[inline]
+fn add_lanes<const SPILL: bool>(
+    q: &Queue,
+    c: usize,
+    m: usize,
+    lanes: &Lanes,
+    out: &mut PassOutput<'_>,
+    hi: usize,
+) {
+    let lo = out.lo;
+    for l in 0..m {
+        let i = q.i[c + l] as usize;
+        let j = q.j[c + l] as usize;
+        let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
+        let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
+        let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
+        out.force[i - lo] += f;
+        out.torque[i - lo] += ti;
+        if SPILL && j >= hi {
+            let s = j - hi;
+            out.spill_force[s] -= f;
+            out.spill_torque[s] += tj;
+            out.spill_used = out.spill_used.max(s + 1);
+        } else {
+            out.force[j - lo] -= f;
+            out.torque[j - lo] += tj;
+        }
+    }
+}
+
+/// `base[idx[l]]` in lane l.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn gather(idx: &[i32; LANES], base: *const f64) -> __m256d {
+    let v = _mm_loadu_si128(idx.as_ptr() as *const __m128i);
+    _mm256_i32gather_pd::<8>(base, v)
+}
+
+/// The x, y and z of `v[idx[l]]` in lane l, `v` a `[DVec3]` (repr(C): x, y, z) viewed as f64:
+/// four masked three-element loads (the fourth element is not read) and a transpose.
+///
+/// # Safety
+/// The CPU must have AVX2; `v + 3 idx[l]` must be valid for reads of 3 f64 for every lane.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn load3(idx: &[i32; LANES], v: *const f64) -> [__m256d; 3] {
+    let three = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let row = |l: usize| _mm256_maskload_pd(v.add(3 * idx[l] as usize), three);
+    let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+    let xz01 = _mm256_unpacklo_pd(r0, r1); // x0 x1 z0 z1
+    let y01 = _mm256_unpackhi_pd(r0, r1); // y0 y1 0 0
+    let xz23 = _mm256_unpacklo_pd(r2, r3);
+    let y23 = _mm256_unpackhi_pd(r2, r3);
+    [
+        _mm256_permute2f128_pd::<0x20>(xz01, xz23),
+        _mm256_permute2f128_pd::<0x20>(y01, y23),
+        _mm256_permute2f128_pd::<0x31>(xz01, xz23),
+    ]
+}
+
+/// Writes lane l of `s[0..3]` to the three f64 at `v + 3 idx[l]` for the lanes `l < m`.
+///
+/// # Safety
+/// The CPU must have AVX2; `v + 3 idx[l]` valid for writes of 3 f64 for every lane `< m`, and
+/// distinct.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn store3(m: usize, idx: &[i32; LANES], v: *mut f64, s: [__m256d; 3]) {
+    let xy02 = _mm256_unpacklo_pd(s[0], s[1]); // x0 y0 x2 y2
+    let xy13 = _mm256_unpackhi_pd(s[0], s[1]); // x1 y1 x3 y3
+    let z02 = _mm256_unpacklo_pd(s[2], s[2]); // z0 z0 z2 z2
+    let z13 = _mm256_unpackhi_pd(s[2], s[2]);
+    let rows = [
+        _mm256_permute2f128_pd::<0x20>(xy02, z02), // x0 y0 z0 z0
+        _mm256_permute2f128_pd::<0x20>(xy13, z13),
+        _mm256_permute2f128_pd::<0x31>(xy02, z02),
+        _mm256_permute2f128_pd::<0x31>(xy13, z13),
+    ];
+    for (l, r) in rows.iter().enumerate().take(m) {
+        let p = v.add(3 * idx[l] as usize);
+        _mm_storeu_pd(p, _mm256_castpd256_pd128(*r));
+        _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(*r));
+    }
+}
+
+/// -a by flipping the sign bit, as scalar negation does.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn neg(a: __m256d) -> __m256d {
+    _mm256_xor_pd(a, _mm256_set1_pd(-0.0))
+}
+/// |a| by clearing the sign bit, as `f64::abs` does.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn abs(a: __m256d) -> __m256d {
+    _mm256_andnot_pd(_mm256_set1_pd(-0.0), a)
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn add(a: __m256d, b: __m256d) -> __m256d {
+    _mm256_add_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn sub(a: __m256d, b: __m256d) -> __m256d {
+    _mm256_sub_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn mul(a: __m256d, b: __m256d) -> __m256d {
+    _mm256_mul_pd(a, b)
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn div(a: __m256d, b: __m256d) -> __m256d {
+    _mm256_div_pd(a, b)
+}
+/// (a·b) evaluated as glam does: (a_x b_x + a_y b_y) + a_z b_z.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn dot(a: &[__m256d; 3], b: &[__m256d; 3]) -> __m256d {
+    add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+}
+/// a × b as glam: (a_y b_z - b_y a_z, a_z b_x - b_z a_x, a_x b_y - b_x a_y).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn cross(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
+    [
+        sub(mul(a[1], b[2]), mul(b[1], a[2])),
+        sub(mul(a[2], b[0]), mul(b[2], a[0])),
+        sub(mul(a[0], b[1]), mul(b[0], a[1])),
+    ]
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn scale3(a: &[__m256d; 3], s: __m256d) -> [__m256d; 3] {
+    [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn sub3(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
+    [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn add3(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
+    [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
+}
+#[inline]
+#[target_feature(enable = "avx2")]
+fn blend3(a: &[__m256d; 3], b: &[__m256d; 3], take_b: __m256d) -> [__m256d; 3] {
+    [
+        _mm256_blendv_pd(a[0], b[0], take_b),
+        _mm256_blendv_pd(a[1], b[1], take_b),
+        _mm256_blendv_pd(a[2], b[2], take_b),
+    ]
+}
+
+/// One vector of queued contacts `c..c + m` (lanes from `m` on repeat lane 0's particles and
+/// are dropped): the scalar kinematics of `run_pass`, then
+/// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
+/// operation.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
+    q: &Queue,
+    c: usize,
+    m: usize,
+    single: &LawConsts,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+    lanes: &mut Lanes,
+) {
+    let four = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] {
+        [0, 1, 2, 3].map(|l| a[c + if l < m { l } else { 0 }])
+    };
+    let (ia, ja, ka) = (four(&q.i), four(&q.j), four(&q.k));
+
+    let (ri, rj, mi, mj) = match inp.uniform {
+        Some((r, m)) => {
+            let (r, m) = (_mm256_set1_pd(r), _mm256_set1_pd(m));
+            (r, r, m, m)
+        }
+        None => (
+            gather(&ia, inp.radius.as_ptr()),
+            gather(&ja, inp.radius.as_ptr()),
+            gather(&ia, inp.mass.as_ptr()),
+            gather(&ja, inp.mass.as_ptr()),
+        ),
+    };
+
+    // kinematics (force_pass::run_pass); d = x_i - x_j as the scan computed it (lanes past m
+    // hold stale queue values: computed and dropped)
+    let d = [
+        _mm256_loadu_pd(q.d[0].as_ptr().add(c)),
+        _mm256_loadu_pd(q.d[1].as_ptr().add(c)),
+        _mm256_loadu_pd(q.d[2].as_ptr().add(c)),
+    ];
+    let rs = add(ri, rj);
+    let dist = _mm256_sqrt_pd(dot(&d, &d));
+    let delta = sub(rs, dist);
+    let inv_dist = div(_mm256_set1_pd(1.0), dist);
+    let n = scale3(&d, inv_dist);
+    // equal spheres: the scalar code's quotients of equal inputs, taken once
+    let (r_eff, m_eff) = match inp.uniform {
+        Some((r, m)) => (
+            _mm256_set1_pd(r * r / (r + r)),
+            _mm256_set1_pd(m * m / (m + m)),
+        ),
+        None => (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj))),
+    };
+    let (vel, omega) = (
+        inp.vel.as_ptr() as *const f64,
+        inp.omega.as_ptr() as *const f64,
+    );
+    let vi = load3(&ia, vel);
+    let vj = load3(&ja, vel);
+    let v_rel = sub3(&vi, &vj);
+    let half = _mm256_set1_pd(0.5);
+    let c_i = sub(ri, mul(half, delta));
+    let c_j = sub(rj, mul(half, delta));
+    let wi = load3(&ia, omega);
+    let wj = load3(&ja, omega);
+
+    // pair constants
+    let k = if props.n_materials() == 1 {
+        [
+            _mm256_set1_pd(single.two_e),
+            _mm256_set1_pd(single.eight_g),
+            _mm256_set1_pd(single.four_thirds_e),
+            _mm256_set1_pd(single.minus_two_sqrt56_beta),
+            _mm256_set1_pd(single.st_over_sn_sqrt),
+            _mm256_set1_pd(single.mu),
+        ]
+    } else {
+        // offsets of the lanes' PairProps in the table viewed as f64
+        let stride_row = (props.n_materials() + 1) * PROPS_STRIDE;
+        let p4 = [0, 1, 2, 3].map(|l| {
+            let (a, b) = (ia[l] as usize, ja[l] as usize);
+            (inp.material[a] as usize * stride_row + inp.material[b] as usize * PROPS_STRIDE) as i32
+        });
+        let base = props.as_slice().as_ptr() as *const f64;
+        let field = |off: usize| gather(&p4, base.add(off / 8));
+        let e = field(core::mem::offset_of!(PairProps, e_star));
+        let g = field(core::mem::offset_of!(PairProps, g_star));
+        let beta = field(core::mem::offset_of!(PairProps, beta));
+        [
+            mul(_mm256_set1_pd(2.0), e),
+            mul(_mm256_set1_pd(8.0), g),
+            mul(_mm256_set1_pd(4.0 / 3.0), e),
+            mul(_mm256_set1_pd(-2.0 * SQRT_5_6), beta),
+            field(core::mem::offset_of!(PairProps, st_over_sn_sqrt)),
+            field(core::mem::offset_of!(PairProps, mu)),
+        ]
+    };
+    let xi0 = load3(&ka, hist);
+    let kin = Kinematics {
+        n,
+        delta,
+        r_eff,
+        m_eff,
+        v_rel,
+        c_i,
+        c_j,
+        wi,
+        wj,
+    };
+    let (force, torque_i, torque_j, s) =
+        hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, _mm256_set1_pd(inp.dt));
+    store3(m, &ka, hist, s);
+    for a in 0..3 {
+        _mm256_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
+        _mm256_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);
+        _mm256_storeu_pd(lanes.tj[a].as_mut_ptr(), torque_j[a]);
+    }
+}
+
+/// The contact kinematics of one vector of contacts, in the scalar
+/// [`crate::laws::ContactKinematics`]'s terms.
+#[derive(Clone, Copy)]
+struct Kinematics {
+    n: [__m256d; 3],
+    delta: __m256d,
+    r_eff: __m256d,
+    m_eff: __m256d,
+    v_rel: [__m256d; 3],
+    c_i: __m256d,
+    c_j: __m256d,
+    wi: [__m256d; 3],
+    wj: [__m256d; 3],
+}
+
+/// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
+/// operation, on four contacts: the pair constants `k` (2 E*, 8 G*, 4/3 E*,
+/// -2 sqrt(5/6) beta, sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt`
+/// (s) in; the force on i (N), the torques on i and j (N m) and the new history out.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
+    kin: &Kinematics,
+    k: &[__m256d; 6],
+    xi0: [__m256d; 3],
+    dt: __m256d,
+) -> ([__m256d; 3], [__m256d; 3], [__m256d; 3], [__m256d; 3]) {
+    let [two_e, eight_g, four_thirds_e, mtsb, st_over_sn_sqrt, mu] = *k;
+    let Kinematics {
+        n,
+        delta,
+        r_eff,
+        m_eff,
+        v_rel,
+        c_i,
+        c_j,
+        wi,
+        wj,
+    } = *kin;
+
+    // ContactLaw::contact: normal part (HertzMindlin::normal)
+    let vn = dot(&v_rel, &n);
+    let sqrtval = _mm256_sqrt_pd(mul(r_eff, delta));
+    let sn = mul(two_e, sqrtval);
+    let st = mul(eight_g, sqrtval);
+    let kn = mul(four_thirds_e, sqrtval);
+    let gamma_n = mul(mtsb, _mm256_sqrt_pd(mul(sn, m_eff)));
+    let gamma_t = mul(gamma_n, st_over_sn_sqrt);
+    let fn_elastic = mul(kn, delta);
+    let mut fn_total = sub(fn_elastic, mul(gamma_n, vn));
+    let zero = _mm256_setzero_pd();
+    if !KEEP_ATTRACTIVE {
+        let attractive = _mm256_cmp_pd::<_CMP_LT_OQ>(fn_total, zero);
+        fn_total = _mm256_blendv_pd(fn_total, zero, attractive);
+    }
+    let mut force = scale3(&n, fn_total);
+
+    // tangential kinematics
+    let vt = sub3(&v_rel, &scale3(&n, vn));
+    let w = add3(&scale3(&wi, c_i), &scale3(&wj, c_j));
+    let vtr = sub3(&vt, &cross(&w, &n));
+
+    // TotalHistory::tangential
+    let mut s = add3(&xi0, &scale3(&vtr, dt));
+    s = sub3(&s, &scale3(&n, dot(&s, &n)));
+    let mut ft = scale3(&s, neg(st));
+    let ft_shear2 = dot(&ft, &ft);
+    let ft_friction = mul(mu, abs(fn_total));
+    let sliding = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear2, mul(ft_friction, ft_friction));
+    // sticking: viscous damping
+    let ft_stick = sub3(&ft, &scale3(&vtr, gamma_t));
+    if _mm256_movemask_pd(sliding) == 0 {
+        ft = ft_stick;
+    } else {
+        // sliding: scale back onto the Coulomb cone (the square root and the division only
+        // when a lane slides); a zero displacement stops the force instead
+        let s_zero = _mm256_and_pd(
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_EQ_OQ>(s[0], zero),
+                _mm256_cmp_pd::<_CMP_EQ_OQ>(s[1], zero),
+            ),
+            _mm256_cmp_pd::<_CMP_EQ_OQ>(s[2], zero),
+        );
+        let capped = _mm256_andnot_pd(s_zero, sliding);
+        let stopped = _mm256_and_pd(sliding, s_zero);
+        let ratio = div(ft_friction, _mm256_sqrt_pd(ft_shear2));
+        let ft_cap = scale3(&ft, ratio);
+        let s_cap = scale3(&s, ratio);
+        ft = blend3(&ft_stick, &ft_cap, sliding);
+        ft = blend3(&ft, &[zero; 3], stopped);
+        s = blend3(&s, &s_cap, capped);
+    }
+
+    force = add3(&force, &ft);
+    let nxf = cross(&n, &ft);
+    let mnxf = [neg(nxf[0]), neg(nxf[1]), neg(nxf[2])];
+    let torque_i = scale3(&mnxf, c_i);
+    let torque_j = scale3(&mnxf, c_j);
+    (force, torque_i, torque_j, s)
+}
