@@ -25,7 +25,7 @@
 //! and four rows are transposed into x, y and z vectors (no gathers for vector quantities); the
 //! touching entries are compressed by a permutation from a 16-entry table (AVX2 has no
 //! compress); the histories of the four entries, contiguous, are cleared for the entries that
-//! do not touch by a blend with zero of three whole vectors.
+//! do not touch by clearing the bits of three whole vectors.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -63,7 +63,7 @@ struct Queue {
 /// For each 4-bit mask, the 32-bit lane indices that move the selected lanes to the front (in
 /// order) under `_mm256_permutevar8x32_epi32`: as 32-bit lanes (i, j, k) and as pairs of them
 /// (one f64).
-const COMPRESS32: [[i32; 8]; 16] = compress_table(false);
+pub(super) const COMPRESS32: [[i32; 8]; 16] = compress_table(false);
 const COMPRESS64: [[i32; 8]; 16] = compress_table(true);
 
 const fn compress_table(wide: bool) -> [[i32; 8]; 16] {
@@ -137,7 +137,6 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         d: [[0.0; QUEUE_CAP]; 3],
     };
     let single = LawConsts::of(props.pair(0, 0));
-    let zero = _mm256_setzero_pd();
     let pos = inp.pos.as_ptr() as *const f64;
     // which touch: the scalar test `dist2 >= rs^2` negated, NaN counting as touching as there
     let (first, last) = (row[lo] as usize, row[hi] as usize);
@@ -173,13 +172,15 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         if apart != 0 {
             let h = hist.add(3 * (k - hist_base));
             if m == LANES {
-                // the four entries' histories are contiguous: 3 vectors, blended with zero
+                // the four entries' histories are contiguous: 3 vectors, their bits cleared
+                // (+0.0) where an entry is apart, and stored whole (a masked store, which
+                // a blend with zero is compiled to, is slow on AMD cores: 25% of the scan)
                 let masks = &SPREAD3[apart as usize];
                 for (v, mask) in masks.iter().enumerate() {
                     let p = h.add(LANES * v);
-                    let keep = _mm256_loadu_pd(p);
                     let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
-                    _mm256_storeu_pd(p, _mm256_blendv_pd(keep, zero, _mm256_castsi256_pd(clear)));
+                    let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
+                    _mm256_storeu_pd(p, kept);
                 }
             } else {
                 for l in (0..m).filter(|l| apart & (1 << l) != 0) {

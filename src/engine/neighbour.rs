@@ -6,6 +6,7 @@
 //! skin), so it is rebuilt only then (LIGGGHTS `neighbor ... bin` with `neigh_modify delay 0`).
 //! At a rebuild the particles are first sorted by cell, which keeps neighbours close in memory.
 
+use super::kernel::PairKernel;
 use super::particles::{Particles, ReorderScratch};
 use super::split_fill;
 use super::team::Team;
@@ -167,9 +168,10 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub rebuilds: u64,
     /// Rows, neighbours and history of the second thread's half in a two-thread rebuild.
     scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
-    /// Run the distance test with AVX-512 ([`super::avx512_scan`]) where no pair is filtered
-    /// out; the caller checked that the CPU has it. The list is the same either way.
-    pub vector_scan: bool,
+    /// Run the distance test with this kernel's instructions ([`super::avx512_scan`],
+    /// [`super::avx2_scan`]; `Scalar`: the scalar loop) where no pair is filtered out; the
+    /// caller checked that the CPU has them. The list is the same either way.
+    pub vector_scan: PairKernel,
     /// x, y, z of the re-ordered particles in separate arrays for the vector distance test
     /// (contiguous loads instead of strided gathers).
     soa: [Vec<f64>; 3],
@@ -192,7 +194,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             reorder: ReorderScratch::default(),
             rebuilds: 0,
             scratch_b: (Vec::new(), Vec::new(), Vec::new()),
-            vector_scan: false,
+            vector_scan: PairKernel::Scalar,
             soa: [Vec::new(), Vec::new(), Vec::new()],
         }
     }
@@ -256,9 +258,17 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.hist.clear();
         self.row.push(0);
         let n = p.len();
-        let vector = self.vector_scan && F::NONE;
+        let vector = if F::NONE {
+            self.vector_scan
+        } else {
+            PairKernel::Scalar
+        };
         for (a, v) in self.soa.iter_mut().enumerate() {
-            let src = if vector { &p.pos[..] } else { &[] };
+            let src = if vector != PairKernel::Scalar {
+                &p.pos[..]
+            } else {
+                &[]
+            };
             split_fill::map(v, src, team, |x| x[a]);
         }
         split_fill::map(&mut self.pos_at_build, &p.pos, team, |x| *x);
@@ -365,8 +375,8 @@ struct RowScan<'a, H, F> {
     old_hist: &'a [H],
     skin: f64,
     filter: &'a F,
-    /// AVX-512 distance test (no filter, CPU checked).
-    vector: bool,
+    /// The vector distance test of this kernel (no filter, CPU checked), or `Scalar`.
+    vector: PairKernel,
 }
 
 impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
@@ -414,7 +424,7 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
             }
             let strips = &strips[..n_strips];
             let ri_skin = ri + self.skin;
-            if !(self.vector && push_row_avx512(pi, ri_skin, strips, self.soa, self.radius, nbr)) {
+            if !push_row_vector(self.vector, pi, ri_skin, strips, self.soa, self.radius, nbr) {
                 for &(s, e) in strips {
                     if s >= e {
                         continue;
@@ -444,10 +454,12 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
     }
 }
 
-/// [`super::avx512_scan::push_row`] where it exists (the caller checked the CPU); false
-/// (nothing done) elsewhere.
+/// [`super::avx512_scan::push_row`] or [`super::avx2_scan::push_row`] for `kernel` where it
+/// exists (the caller checked the CPU); false (nothing done) for the scalar kernel and
+/// elsewhere.
 #[inline]
-fn push_row_avx512(
+fn push_row_vector(
+    kernel: PairKernel,
     pi: DVec3,
     ri_skin: f64,
     strips: &[(usize, usize)],
@@ -457,13 +469,21 @@ fn push_row_avx512(
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        // SAFETY: `vector_scan` is only set where the CPU has AVX-512 F and VL
-        unsafe { super::avx512_scan::push_row(pi, ri_skin, strips, pos, radius, nbr) };
+        // SAFETY: `vector_scan` is only set to a kernel the CPU has
+        match kernel {
+            PairKernel::Avx512 => unsafe {
+                super::avx512_scan::push_row(pi, ri_skin, strips, pos, radius, nbr)
+            },
+            PairKernel::Avx2 => unsafe {
+                super::avx2_scan::push_row(pi, ri_skin, strips, pos, radius, nbr)
+            },
+            PairKernel::Scalar => return false,
+        }
         true
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        let _ = (pi, ri_skin, strips, pos, radius, nbr);
+        let _ = (kernel, pi, ri_skin, strips, pos, radius, nbr);
         false
     }
 }
@@ -619,20 +639,28 @@ mod tests {
         assert!(l1.hist.iter().any(|&h| h != 0), "histories carried over");
     }
 
-    #[cfg(target_arch = "x86_64")]
     #[test]
-    fn the_vector_distance_test_builds_the_same_list() {
-        if !crate::engine::avx512_pairs::cpu_supports() {
-            eprintln!("NOT MEASURED: this CPU has no AVX-512 F and VL");
-            return;
+    fn the_vector_distance_tests_build_the_same_list() {
+        for kernel in [PairKernel::Avx512, PairKernel::Avx2] {
+            if kernel.cpu_supports() {
+                same_list_with(kernel);
+            } else {
+                eprintln!(
+                    "NOT MEASURED: this CPU cannot run the {} scan",
+                    kernel.name()
+                );
+            }
         }
+    }
+
+    fn same_list_with(kernel: PairKernel) {
         let skin = 0.005;
         let (mut p1, mut p2) = (cloud(1500, 9), cloud(1500, 9));
         let (mut l1, mut l2) = (
             NeighbourList::<u64>::new(skin),
             NeighbourList::<u64>::new(skin),
         );
-        l2.vector_scan = true;
+        l2.vector_scan = kernel;
         let keep = vec![true; 1500];
         for round in 0..3 {
             l1.rebuild(&mut p1, &keep, None);
@@ -663,7 +691,7 @@ mod tests {
             NeighbourList::<u64>::new(skin),
             NeighbourList::<u64>::new(skin),
         );
-        m2.vector_scan = true;
+        m2.vector_scan = kernel;
         let keep_d = vec![true; 400];
         m1.rebuild(&mut d1, &keep_d, None);
         m2.rebuild(&mut d2, &keep_d, None);

@@ -204,7 +204,7 @@ impl<M: ContactLaw> World<M> {
             contacts_prefix: Vec::new(),
             kernel: PairKernel::best_for::<M>(),
         };
-        w.nlist.vector_scan = w.kernel == PairKernel::Avx512;
+        w.nlist.vector_scan = w.kernel;
         w.rebuild();
         w.compute_forces();
         w
@@ -600,7 +600,7 @@ impl<M: ContactLaw> World<M> {
         }
         self.kernel = k;
         // the list rebuild's distance test goes with the kernel (the same list either way)
-        self.nlist.vector_scan = k == PairKernel::Avx512;
+        self.nlist.vector_scan = k;
         Ok(k)
     }
 
