@@ -1,6 +1,6 @@
 //! The vector kernels against the scalar one (performance issue): the AVX-512 kernel (the pair
 //! contacts and, with one material, the wall contact law and the kicks) and the AVX2 kernel
-//! (the pair contacts). Each performs the scalar code's IEEE operations in the scalar code's
+//! (the pair contacts and the list rebuild's distance test). Each performs the scalar code's IEEE operations in the scalar code's
 //! order, so they must give identical bits: step by step (positions, velocities, forces,
 //! torques, contact histories) and over a whole discharge (identical output files). Identical
 //! bits are the strongest form of "agree to round-off and are statistically equivalent"; the
