@@ -2,6 +2,8 @@
 //! watchdog. Contact laws live in [`crate::laws`]; the engine is generic over them.
 
 #[cfg(target_arch = "x86_64")]
+pub mod avx2_kick; // performance issue: the kicks and drift with AVX2
+#[cfg(target_arch = "x86_64")]
 pub mod avx2_pairs; // performance issue: the pair kernel where AVX-512 is missing
 #[cfg(target_arch = "x86_64")]
 pub mod avx2_scan; // performance issue: the list rebuild's distance test with AVX2

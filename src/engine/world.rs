@@ -99,6 +99,8 @@ struct KickInput<'a> {
     inv_inertia: &'a [f64],
     /// Run the AVX-512 loops ([`super::avx512_kick`], same bits); the CPU was checked.
     vector: bool,
+    /// Else run the AVX2 loops ([`super::avx2_kick`], same bits); the CPU was checked.
+    avx2: bool,
 }
 
 /// Half kick and drift of spheres `lo..lo + vel.len()`; true if one moved more than
@@ -127,6 +129,15 @@ fn kick_drift_range(
         (done, moved) = unsafe {
             super::avx512_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
         };
+    } else if k.avx2 {
+        let n = vel.len();
+        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
+        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
+        let (pos, built) = (&mut pos[..n], &built[lo..lo + n]);
+        // SAFETY: `avx2` only after the CPU check; every slice is n long
+        (done, moved) = unsafe {
+            super::avx2_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+        };
     }
     let rest = vel[done..]
         .iter_mut()
@@ -153,6 +164,12 @@ fn kick_range(k: &KickInput<'_>, lo: usize, vel: &mut [DVec3], omega: &mut [DVec
         let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
         // SAFETY: `vector` only after the CPU check; every slice is n long
         done = unsafe { super::avx512_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
+    } else if k.avx2 {
+        let n = vel.len();
+        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
+        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
+        // SAFETY: `avx2` only after the CPU check; every slice is n long
+        done = unsafe { super::avx2_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
     }
     for (a, (v, w)) in vel[done..].iter_mut().zip(&mut omega[done..]).enumerate() {
         let i = lo + done + a;
@@ -309,6 +326,7 @@ impl<M: ContactLaw> World<M> {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
             vector: self.kernel == PairKernel::Avx512,
+            avx2: self.kernel == PairKernel::Avx2,
         };
         match self.team.as_ref() {
             None => kick_drift_range(
@@ -347,6 +365,7 @@ impl<M: ContactLaw> World<M> {
             inv_mass: &p.inv_mass,
             inv_inertia: &p.inv_inertia,
             vector: self.kernel == PairKernel::Avx512,
+            avx2: self.kernel == PairKernel::Avx2,
         };
         match self.team.as_ref() {
             None => kick_range(&k, 0, &mut p.vel, &mut p.omega, h),
