@@ -101,9 +101,9 @@ pub unsafe fn kick_drift(
         kick4(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         // squared displacement components of the four spheres, flat
         let mut sq = [0.0; 12];
-        for c in 0..3 {
+        for (c, vc) in nv.iter().enumerate() {
             let at = 3 * p + 4 * c;
-            let nx = _mm256_add_pd(_mm256_loadu_pd(x.add(at)), _mm256_mul_pd(nv[c], dtv));
+            let nx = _mm256_add_pd(_mm256_loadu_pd(x.add(at)), _mm256_mul_pd(*vc, dtv));
             _mm256_storeu_pd(x.add(at), nx);
             let d = _mm256_sub_pd(nx, _mm256_loadu_pd(b.add(at)));
             _mm256_storeu_pd(sq.as_mut_ptr().add(4 * c), _mm256_mul_pd(d, d));
