@@ -146,71 +146,13 @@ pub unsafe fn kick_drift(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use rand::{Rng, SeedableRng};
-
-    fn v3(r: &mut impl Rng) -> Vec<DVec3> {
-        (0..21)
-            .map(|_| DVec3::new(r.gen(), r.gen(), r.gen()) - 0.5)
-            .collect()
-    }
-
     #[test]
     fn the_vector_kicks_give_the_scalar_bits_and_the_moved_test() {
         if !std::arch::is_x86_feature_detected!("avx512f") {
             println!("NOT MEASURED: no AVX-512 on this CPU");
             return;
         }
-        let mut r = rand::rngs::StdRng::seed_from_u64(7);
-        let (f, t, built) = (v3(&mut r), v3(&mut r), v3(&mut r));
-        let im: Vec<f64> = (0..21).map(|_| r.gen_range(1.0..9.0)).collect();
-        let ii: Vec<f64> = (0..21).map(|_| r.gen_range(1.0..9.0)).collect();
-        let (v0, w0, x0) = (v3(&mut r), v3(&mut r), built.clone());
-        let (h, dt) = (0.37, 0.74);
-        let bits = |a: &[DVec3]| {
-            a.iter()
-                .map(|v| v.to_array().map(f64::to_bits))
-                .collect::<Vec<_>>()
-        };
-        // the vector loops do the first 16 spheres and leave the tail of 5 to the caller
-        let head = 16;
-        let scalar = |lim2: f64| {
-            let (mut vs, mut ws, mut xs) = (v0.clone(), w0.clone(), x0.clone());
-            let mut moved = false;
-            for a in 0..head {
-                vs[a] += f[a] * (h * im[a]);
-                ws[a] += t[a] * (h * ii[a]);
-                xs[a] += vs[a] * dt;
-                moved |= (xs[a] - built[a]).length_squared() > lim2;
-            }
-            (vs, ws, xs, moved)
-        };
-        // limits just above and below the largest displacement of the first 16 (whichever
-        // lane it is in); the tail's spheres are not tested
-        let moved_to = scalar(0.0).2;
-        let d2 = moved_to
-            .iter()
-            .zip(&built)
-            .map(|(x, b)| (*x - *b).length_squared());
-        let head_max = d2.take(head).fold(0.0, f64::max);
-        for (lim2, want) in [(head_max * 1.01, false), (head_max * 0.99, true)] {
-            let (vs, ws, xs, moved_s) = scalar(lim2);
-            assert_eq!(moved_s, want);
-            let (mut vv, mut wv, mut xv) = (v0.clone(), w0.clone(), x0.clone());
-            let done = unsafe {
-                kick_drift(
-                    &f, &t, &im, &ii, &mut vv, &mut wv, &mut xv, &built, h, dt, lim2,
-                )
-            };
-            assert_eq!(done, (head, want), "lim2 {lim2}");
-            assert_eq!(
-                (bits(&vv), bits(&wv), bits(&xv)),
-                (bits(&vs), bits(&ws), bits(&xs))
-            );
-        }
-        let (vs, ws, _, _) = scalar(0.0);
-        let (mut vv, mut wv) = (v0.clone(), w0.clone());
-        assert_eq!(unsafe { kick(&f, &t, &im, &ii, &mut vv, &mut wv, h) }, head);
-        assert_eq!((bits(&vv), bits(&wv)), (bits(&vs), bits(&ws)));
+        // SAFETY: the CPU has the instructions (checked above)
+        unsafe { super::super::kick_check::check(8, super::kick_drift, super::kick) };
     }
 }

@@ -26,9 +26,9 @@ pub struct PassInput<'a> {
     /// Evaluate the pairs with the AVX-512 kernel ([`super::avx512_pairs`]); the caller checked
     /// that the CPU has it. Ignored for a law the kernel does not implement.
     pub vector: bool,
-    /// Evaluate the pairs with the AVX2 kernel ([`super::avx2_pairs`]; pairs only, the walls
-    /// and kicks stay scalar); the caller checked that the CPU has it. Ignored for a law the
-    /// kernel does not implement, and when `vector` is set.
+    /// Evaluate the pairs with the AVX2 kernel ([`super::avx2_pairs`]; the wall law stays
+    /// scalar with it); the caller checked that the CPU has it. Ignored for a law the kernel
+    /// does not implement, and when `vector` is set.
     pub avx2: bool,
     /// `Some((radius, mass))` when every sphere has this radius and mass: the vector kernel
     /// then broadcasts them instead of gathering them per pair ([`uniform_spheres`]).

@@ -19,6 +19,7 @@ pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
 pub mod force_pass;
 pub mod kernel; // performance issue
+mod kick_check; // tests of the vector kicks
 pub mod neighbour;
 pub mod particles;
 pub mod split_fill; // performance issue: rebuild arrays written by the thread that reads them
