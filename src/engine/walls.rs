@@ -52,6 +52,8 @@ pub struct WallSet<H: Copy + Default> {
     /// per candidate: its plane, if the centre's projection stays inside the triangle until the
     /// next rebuild
     cand_in_face: Vec<Option<FacePlane>>,
+    /// per candidate: its history key (face group offset by the mesh's)
+    cand_key: Vec<u32>,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
@@ -99,6 +101,7 @@ impl<H: Copy + Default> WallSet<H> {
             cand_row: vec![0],
             cand: Vec::new(),
             cand_in_face: Vec::new(),
+            cand_key: Vec::new(),
             with_cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
@@ -152,9 +155,10 @@ impl<H: Copy + Default> WallSet<H> {
         self.cand_row.clear();
         self.cand.clear();
         self.cand_in_face.clear();
+        self.cand_key.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
-            let meshes = &self.meshes;
+            let (meshes, group_offset) = (&self.meshes, &self.group_offset);
             let margin = grid.margin();
             for (p, r) in pos.iter().zip(radius) {
                 let reach = r + skin;
@@ -182,6 +186,8 @@ impl<H: Copy + Default> WallSet<H> {
                         let deep = feature == Feature::Face
                             && face_depth(*p, a, b, c, m.normals[tri]) > skin;
                         self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                        self.cand_key
+                            .push(group_offset[t.mesh as usize] + m.face_group[tri]);
                     }
                 }
                 self.cand_row.push(self.cand.len() as u32);
@@ -241,6 +247,7 @@ impl<H: Copy + Default> WallSet<H> {
             cand_row: &self.cand_row,
             cand: &self.cand,
             cand_in_face: &self.cand_in_face,
+            cand_key: &self.cand_key,
             with_cand: &self.with_cand,
         };
         let a = WallPass {
@@ -276,6 +283,7 @@ pub struct WallGeom<'a> {
     cand_row: &'a [u32],
     cand: &'a [TriRef],
     cand_in_face: &'a [Option<FacePlane>],
+    cand_key: &'a [u32],
     with_cand: &'a [u32],
 }
 
@@ -352,7 +360,27 @@ impl<H: Copy + Default> WallPass<'_, H> {
         let prev = &self.prev[prev_start..prev_end];
         if g.has_grid {
             let (s, e) = (g.cand_row[i] as usize, g.cand_row[i + 1] as usize);
-            if s < e {
+            // most spheres near a wall have one candidate, deep in a flat face: its contact is
+            // the plane's (the narrow phase would find the same one Face hit, and no other to
+            // sort or merge), read without the general test's lookups
+            let single_face = if e == s + 1 { g.cand_in_face[s] } else { None };
+            if let Some(plane) = single_face {
+                let usable = radius.is_finite() && radius > 0.0 && center.is_finite();
+                if usable && g.mesh_active[g.cand[s].mesh as usize] {
+                    if let Some((normal, overlap)) = plane.contact(center, radius) {
+                        let key = g.cand_key[s];
+                        touches(
+                            WallTouch {
+                                key,
+                                normal,
+                                overlap,
+                            },
+                            self.out,
+                            prev,
+                        );
+                    }
+                }
+            } else if s < e {
                 let (cand, in_face) = (&g.cand[s..e], &g.cand_in_face[s..e]);
                 sphere_mesh_contacts_in_faces(center, radius, g.meshes, cand, in_face, self.hits);
                 for h in self.hits.iter() {
@@ -411,6 +439,36 @@ mod tests {
         assert!(walls.open_gate());
         walls.begin_pass();
         assert_eq!(walls.pass().0.reachable(0, 2), Some(&[][..]));
+    }
+
+    /// A sphere resting on the middle of a one-triangle gate (one candidate, deep in its face:
+    /// the pass's plane path) touches it with the plane's overlap and normal, and no longer once
+    /// the gate is open, even before the candidate lists are rebuilt.
+    #[test]
+    fn an_open_gate_is_not_touched_on_the_plane_path() {
+        let v = |x: f64, y: f64| DVec3::new(x, y, 0.0);
+        let gate =
+            TriMesh::from_triangles("gate", &[[v(-1.0, -1.0), v(2.0, -1.0), v(-1.0, 2.0)]], 0.0)
+                .unwrap();
+        let mut walls = WallSet::<()>::new(vec![gate], vec![true], Vec::new(), 0.5, 0.2).unwrap();
+        let (r, skin) = (0.1, 0.02);
+        let centre = DVec3::new(0.0, 0.0, 0.09);
+        walls.rebuild(&[centre], &[r], skin, &[0], 1);
+        let touches = |walls: &mut WallSet<()>| {
+            walls.begin_pass();
+            let (geom, mut pass) = walls.pass();
+            assert_eq!(geom.cand_row, &[0, 1]);
+            assert!(geom.cand_in_face[0].is_some());
+            let mut got = Vec::new();
+            pass.for_each_contact(&geom, 0, centre, r, |t, _| got.push((t.normal, t.overlap)));
+            got
+        };
+        let got = touches(&mut walls);
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].0, DVec3::Z);
+        assert!((got[0].1 - 0.01).abs() < 1e-15, "overlap {}", got[0].1);
+        assert!(walls.open_gate());
+        assert_eq!(touches(&mut walls), Vec::new());
     }
 
     fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {
@@ -520,6 +578,19 @@ mod tests {
             2 * in_face > geom.cand.len() && in_face < geom.cand.len(),
             "{in_face} of {} candidates in a face",
             geom.cand.len()
+        );
+        // both paths of the pass are taken: rows of one candidate deep in a face (the plane
+        // read directly) and the rest (the general narrow phase)
+        let single_face = (0..moved.len())
+            .filter(|&i| {
+                let (s, e) = (geom.cand_row[i] as usize, geom.cand_row[i + 1] as usize);
+                e == s + 1 && geom.cand_in_face[s].is_some()
+            })
+            .count();
+        assert!(
+            2 * single_face > rows.len() && single_face < rows.len(),
+            "{single_face} of {} rows are one candidate in a face",
+            rows.len()
         );
         let mut hits = Vec::new();
         let mut contacts = 0;
