@@ -117,26 +117,23 @@ fn kick_drift_range(
     dt: f64,
     lim2: f64,
 ) -> bool {
-    // the vector loop takes the spheres eight at a time, this loop the rest
+    // the vector loop takes the spheres eight (AVX-512) or four (AVX2) at a time, this loop
+    // the rest
     let (mut done, mut moved) = (0, false);
     #[cfg(target_arch = "x86_64")]
-    if k.vector {
+    if k.vector || k.avx2 {
         let n = vel.len();
         let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
         let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
         let (pos, built) = (&mut pos[..n], &built[lo..lo + n]);
-        // SAFETY: `vector` only after the CPU check; every slice is n long
+        use super::{avx2_kick as avx2, avx512_kick as avx512};
+        // SAFETY: `vector` and `avx2` are set only after the CPU check; every slice is n long
         (done, moved) = unsafe {
-            super::avx512_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
-        };
-    } else if k.avx2 {
-        let n = vel.len();
-        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
-        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
-        let (pos, built) = (&mut pos[..n], &built[lo..lo + n]);
-        // SAFETY: `avx2` only after the CPU check; every slice is n long
-        (done, moved) = unsafe {
-            super::avx2_kick::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+            if k.vector {
+                avx512::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+            } else {
+                avx2::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+            }
         };
     }
     let rest = vel[done..]
@@ -155,21 +152,24 @@ fn kick_drift_range(
 
 /// Half kick of spheres `lo..lo + vel.len()`.
 fn kick_range(k: &KickInput<'_>, lo: usize, vel: &mut [DVec3], omega: &mut [DVec3], h: f64) {
-    // the vector loop takes the spheres eight at a time, this loop the rest
+    // the vector loop takes the spheres eight (AVX-512) or four (AVX2) at a time, this loop
+    // the rest
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if k.vector {
+    if k.vector || k.avx2 {
         let n = vel.len();
         let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
         let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
-        // SAFETY: `vector` only after the CPU check; every slice is n long
-        done = unsafe { super::avx512_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
-    } else if k.avx2 {
-        let n = vel.len();
-        let (f, t) = (&k.force[lo..lo + n], &k.torque[lo..lo + n]);
-        let (im, ii) = (&k.inv_mass[lo..lo + n], &k.inv_inertia[lo..lo + n]);
-        // SAFETY: `avx2` only after the CPU check; every slice is n long
-        done = unsafe { super::avx2_kick::kick(f, t, im, ii, vel, &mut omega[..n], h) };
+        let omega = &mut omega[..n];
+        use super::{avx2_kick as avx2, avx512_kick as avx512};
+        // SAFETY: `vector` and `avx2` are set only after the CPU check; every slice is n long
+        done = unsafe {
+            if k.vector {
+                avx512::kick(f, t, im, ii, vel, omega, h)
+            } else {
+                avx2::kick(f, t, im, ii, vel, omega, h)
+            }
+        };
     }
     for (a, (v, w)) in vel[done..].iter_mut().zip(&mut omega[done..]).enumerate() {
         let i = lo + done + a;
