@@ -150,3 +150,50 @@ fn bad_rank_counts_are_refused() {
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(e.contains("--mpi") && e.contains("only LIGGGHTS"), "{e}");
 }
+
+/// A peer whose start-up (here a LIGGGHTS behind a 1 s sleep) outweighs the run of `--steps`
+/// steps is timed again over 4, 16, ... times the steps, and the table says so.
+#[test]
+fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
+    if !peer_available(Engine::Liggghts) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let real = freshdem::peers::runner::resolve_executable(Engine::Liggghts).unwrap();
+    let slow = dir.path().join("slow_liggghts");
+    std::fs::write(
+        &slow,
+        format!("#!/bin/sh\nsleep 1\nexec '{}' \"$@\"\n", real.display()),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::set_permissions(&slow, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = dir.path().join("bench.md");
+    let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
+        .args(["bench", "reference_inputs/vfunnel_small.toml"])
+        .args(["--sizes", "300", "--steps", "100", "--settle", "0.01"])
+        .args(["--kernels", "scalar", "--peers", "liggghts", "--out"])
+        .arg(&out)
+        .env("FRESHDEM_LIGGGHTS", &slow)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let table = std::fs::read_to_string(&out).unwrap();
+    let note = table
+        .lines()
+        .find(|l| l.starts_with("liggghts at N = 300: its start-up outweighed"))
+        .unwrap_or_else(|| panic!("no note on the longer runs in\n{table}"));
+    let steps: Vec<u64> = note
+        .split_whitespace()
+        .filter_map(|w| w.trim_matches(|c: char| !c.is_ascii_digit()).parse().ok())
+        .collect();
+    // N, --steps, then the settle's and the discharge's steps: 100 times 4, 16 or 64
+    assert_eq!(steps[..2], [300, 100], "{note}");
+    for s in &steps[2..] {
+        assert!([400, 1600, 6400].contains(s), "{note}");
+    }
+    let serial = row(&table, "liggghts");
+    for c in [5, 6, 9, 10] {
+        positive(serial[c]);
+    }
+}

@@ -6,7 +6,9 @@
 //! fixed fraction of the Rayleigh step). The native engine settles the fill for 0.3 s
 //! (untimed); from that packing at rest every engine (the peers get it as a packing file) runs
 //! `--steps` steps with the gate closed ("settle") and `--steps` steps with the gate open
-//! ("discharge").
+//! ("discharge"). A peer's time is that of its run less that of a 20-step run (its start-up);
+//! where the start-up outweighs the rest, the run is repeated with more steps and the table
+//! says so.
 
 use super::run_cmd::setup_of;
 use super::DEFAULT_SCENE;
@@ -142,6 +144,9 @@ struct Row {
     native: Option<(usize, PairKernel)>,
     /// Peer rows: engine and MPI ranks.
     peer: Option<(Engine, usize)>,
+    /// Peer rows: the steps the settle and the discharge were timed over (more than `--steps`
+    /// where the start-up outweighed the timed part, see [`peer`]).
+    peer_steps: Option<(u64, u64)>,
 }
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
@@ -351,9 +356,24 @@ struct PeerTiming {
     wall: f64,
 }
 
-/// Particle-steps per CPU second (all ranks) and per wall second of a peer from `state`: the
-/// times of a run of `steps` steps minus those of a run of 20 steps (start-up, reading the
-/// packing and the mesh).
+/// A peer's figures: particle-steps per CPU second (all ranks) and per wall second, and the
+/// steps they were timed over.
+#[derive(Clone, Copy)]
+struct PeerFigures {
+    cpu: f64,
+    wall: f64,
+    steps: u64,
+}
+
+/// How often a peer run whose start-up outweighs its timed part is repeated with
+/// [`PEER_STEP_GROWTH`] times the steps, before the figures are taken as they are.
+const PEER_RETRIES: u32 = 3;
+const PEER_STEP_GROWTH: u64 = 4;
+
+/// A peer's figures from `state`: the times of a run of `steps` steps minus those of a run of
+/// 20 steps (start-up, reading the packing and the mesh). The start-up of an MPI job varies by
+/// tenths of a second with the machine's load, so a difference smaller than the start-up itself
+/// is mostly that noise: then the run is repeated with more steps.
 fn peer(
     setup: &Setup,
     engine: Engine,
@@ -361,24 +381,44 @@ fn peer(
     state: &[Sphere],
     steps: u64,
     gate_closed: bool,
-) -> Result<(f64, f64)> {
-    let full = peer_run(setup, engine, ranks, state, steps, gate_closed)?;
+) -> Result<PeerFigures> {
     let start = peer_run(setup, engine, ranks, state, 20, gate_closed)?;
-    let ps = full.particle_steps - start.particle_steps;
-    let (cpu, wall) = (full.cpu - start.cpu, full.wall - start.wall);
-    if !(ps > 0.0 && cpu > 0.0 && wall > 0.0) {
-        return Err(Error::Other(format!(
-            "bench: {engine} ({ranks} rank(s), {n} particles): the run of {steps} steps took \
-             {:.3} s CPU / {:.3} s wall, the 20-step start-up run {:.3} s / {:.3} s; no time \
-             is left to measure: expected more --steps",
-            full.cpu,
+    let mut steps = steps;
+    let mut attempt = 0;
+    loop {
+        let full = peer_run(setup, engine, ranks, state, steps, gate_closed)?;
+        let ps = full.particle_steps - start.particle_steps;
+        let (cpu, wall) = (full.cpu - start.cpu, full.wall - start.wall);
+        let measured = ps > 0.0 && cpu > 0.0 && wall > 0.0;
+        if measured && (attempt == PEER_RETRIES || (cpu >= start.cpu && wall >= start.wall)) {
+            return Ok(PeerFigures {
+                cpu: ps / cpu,
+                wall: ps / wall,
+                steps,
+            });
+        }
+        if attempt == PEER_RETRIES {
+            return Err(Error::Other(format!(
+                "bench: {engine} ({ranks} rank(s), {n} particles): the run of {steps} steps \
+                 took {:.3} s CPU / {:.3} s wall, the 20-step start-up run {:.3} s / {:.3} s; \
+                 no time is left to measure: expected more --steps",
+                full.cpu,
+                full.wall,
+                start.cpu,
+                start.wall,
+                n = state.len()
+            )));
+        }
+        eprintln!(
+            "[bench] {engine} ({ranks} rank(s)): {steps} steps took {:.3} s wall against a \
+             start-up of {:.3} s; timing {} steps instead",
             full.wall,
-            start.cpu,
             start.wall,
-            n = state.len()
-        )));
+            steps * PEER_STEP_GROWTH
+        );
+        steps *= PEER_STEP_GROWTH;
+        attempt += 1;
     }
-    Ok((ps / cpu, ps / wall))
 }
 
 fn peer_run(
@@ -492,6 +532,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
                     native: Some((threads, kernel)),
                     peer: None,
+                    peer_steps: None,
                 });
                 if let Some((full, bare)) = nt.compiled_out {
                     rows.push(Row {
@@ -508,6 +549,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         peak_rss_per_particle: None,
                         native: None,
                         peer: None,
+                        peer_steps: None,
                     });
                 }
                 packed = Some(nt.packed);
@@ -525,17 +567,18 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     dt: setup.dt,
                     engine: peer_label(e, r),
                     t: Some(Throughput {
-                        settle: settle.0,
-                        discharge: discharge.0,
+                        settle: settle.cpu,
+                        discharge: discharge.cpu,
                     }),
                     wall: Some(Throughput {
-                        settle: settle.1,
-                        discharge: discharge.1,
+                        settle: settle.wall,
+                        discharge: discharge.wall,
                     }),
                     ratio_pair: None,
                     peak_rss_per_particle: None,
                     native: None,
                     peer: Some((e, r)),
+                    peer_steps: Some((settle.steps, discharge.steps)),
                 });
             }
         }
@@ -642,8 +685,23 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             e3(r.wall.map(|t| t.discharge)),
         );
     }
+    longer_peer_runs(&mut s, a.steps, rows);
     scaling(&mut s, rows);
     s
+}
+
+/// A note under the table for each peer row timed over more than `steps` steps.
+fn longer_peer_runs(s: &mut String, steps: u64, rows: &[Row]) {
+    for r in rows {
+        if let Some((settle, discharge)) = r.peer_steps.filter(|&p| p != (steps, steps)) {
+            let _ = writeln!(
+                s,
+                "\n{} at N = {}: its start-up outweighed the timed part of {steps} steps, so it \
+                 was timed over {settle} steps settling and {discharge} discharging.",
+                r.engine, r.n
+            );
+        }
+    }
 }
 
 /// With several sizes, each native row's figures over the same row's at the smallest size
