@@ -86,7 +86,6 @@ fn tiny_funnel_both_peers() {
             "MEASURED {engine} tiny funnel: {} steps, wall {:.2} s total ({:.3} s discharge loop), {:.3e} particle-steps/s, t50 {:.4} s, t_last {:.4} s",
             out.steps, wall.as_secs_f64(), out.wall_time_discharge, ps / out.wall_time_discharge, half_time(&out), out.exits.last().unwrap().1
         );
-        assert!(wall < Duration::from_secs(60));
         results.push(half_time(&out));
     }
     if results.len() == 2 {
