@@ -54,6 +54,14 @@ pub struct WallSet<H: Copy + Default> {
     cand_in_face: Vec<Option<FacePlane>>,
     /// per candidate: its history key (face group offset by the mesh's)
     cand_key: Vec<u32>,
+    /// per particle: its centre when its candidate row was built (m)
+    built_at: Vec<DVec3>,
+    /// the rows of the last rebuild, per old particle index (kept rows are copied from here)
+    old: OldRows,
+    /// set when the walls changed (a gate opened): the next rebuild queries every sphere
+    rows_stale: bool,
+    /// how many rows the last rebuild carried over instead of querying
+    rows_carried: usize,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
     /// contacts of the current step, sorted by particle
@@ -65,6 +73,17 @@ pub struct WallSet<H: Copy + Default> {
     hits_b: Vec<WallHit>,
     query: Vec<TriRef>,
     new_of_old: Vec<u32>,
+}
+
+/// The candidate rows of the last rebuild (see [`WallSet::rebuild`]), indexed by the particle
+/// indices before the re-ordering.
+#[derive(Debug, Default)]
+struct OldRows {
+    row: Vec<u32>,
+    cand: Vec<TriRef>,
+    in_face: Vec<Option<FacePlane>>,
+    key: Vec<u32>,
+    built_at: Vec<DVec3>,
 }
 
 impl<H: Copy + Default> WallSet<H> {
@@ -102,6 +121,10 @@ impl<H: Copy + Default> WallSet<H> {
             cand: Vec::new(),
             cand_in_face: Vec::new(),
             cand_key: Vec::new(),
+            built_at: Vec::new(),
+            old: OldRows::default(),
+            rows_stale: true,
+            rows_carried: 0,
             with_cand: Vec::new(),
             contacts: Vec::new(),
             prev: Vec::new(),
@@ -130,6 +153,7 @@ impl<H: Copy + Default> WallSet<H> {
             p.active = false;
             changed = true;
         }
+        self.rows_stale |= changed;
         changed
     }
 
@@ -144,6 +168,14 @@ impl<H: Copy + Default> WallSet<H> {
     /// Rebuilds each particle's list of candidate triangles (within radius + skin), and carries
     /// the contact history through the particle re-ordering `order` (new index -> old index;
     /// old particles missing from `order` were removed).
+    ///
+    /// A row stays valid while its sphere's centre is within skin of where the row was built:
+    /// a triangle left out was at least radius + skin away, so it is still not touched, and a
+    /// projection deeper than skin inside a face stays inside it. Between two rebuilds a
+    /// centre moves at most skin/2 (the neighbour list's criterion), so the row of a sphere
+    /// that has moved less than skin/2 since its row was built serves until the next rebuild
+    /// too: it is carried over instead of queried again (the walls are fixed; after a gate
+    /// opens every sphere is queried). The contacts, and their order, are the same either way.
     pub fn rebuild(
         &mut self,
         pos: &[DVec3],
@@ -152,15 +184,46 @@ impl<H: Copy + Default> WallSet<H> {
         order: &[u32],
         n_old: usize,
     ) {
+        let old = &mut self.old;
+        std::mem::swap(&mut self.cand_row, &mut old.row);
+        std::mem::swap(&mut self.cand, &mut old.cand);
+        std::mem::swap(&mut self.cand_in_face, &mut old.in_face);
+        std::mem::swap(&mut self.cand_key, &mut old.key);
+        std::mem::swap(&mut self.built_at, &mut old.built_at);
+        let reuse = !self.rows_stale && old.built_at.len() == n_old && old.row.len() == n_old + 1;
+        self.rows_stale = false;
+        self.rows_carried = 0;
         self.cand_row.clear();
         self.cand.clear();
         self.cand_in_face.clear();
         self.cand_key.clear();
+        self.built_at.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
             let (meshes, group_offset) = (&self.meshes, &self.group_offset);
             let margin = grid.margin();
-            for (p, r) in pos.iter().zip(radius) {
+            let keep2 = 0.25 * skin * skin;
+            for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
+                let o = order[i] as usize;
+                if reuse && o < n_old && p.distance_squared(old.built_at[o]) < keep2 {
+                    let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
+                    self.cand.extend_from_slice(&old.cand[s..e]);
+                    self.cand_key.extend_from_slice(&old.key[s..e]);
+                    // the face regions from the centre now, as a fresh row has them: which
+                    // contacts take the plane's formula must not depend on the row's age
+                    for t in &old.cand[s..e] {
+                        let m = &meshes[t.mesh as usize];
+                        let tri = t.tri as usize;
+                        let [a, b, c] = m.triangle(tri);
+                        let deep = face_depth(*p, a, b, c, m.normals[tri]) > skin;
+                        self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                    }
+                    self.built_at.push(old.built_at[o]);
+                    self.cand_row.push(self.cand.len() as u32);
+                    self.rows_carried += 1;
+                    continue;
+                }
+                self.built_at.push(*p);
                 let reach = r + skin;
                 // the cells list every triangle within `margin` of them (TriangleGrid's
                 // guarantee with a query radius of 0): the centre's cell holds all within reach
@@ -169,13 +232,10 @@ impl<H: Copy + Default> WallSet<H> {
                 } else {
                     grid.query(*p, reach, &mut self.query);
                 }
-                // keep the triangles within reach: the grid gives every triangle of the cells
-                // the sphere's box touches, some of them out of reach. Until the next rebuild
-                // the centre moves less than skin/2, and its distance to a triangle changes no
-                // more than that, so a triangle left out cannot be touched: the contacts (and
-                // their order, fixed by the narrow phase's sort) are the same. For the same
-                // reason a projection deeper than skin/2 inside a face stays inside it (a
-                // margin of a whole skin covers round-off): its contact is a plane contact.
+                // keep the triangles within reach (the grid gives every triangle of the cells
+                // the sphere's box touches, some of them out of reach) and mark those whose
+                // face region holds the centre's projection more than a skin deep: their
+                // contact is a plane contact while the row serves (see above)
                 for t in &self.query {
                     let m = &meshes[t.mesh as usize];
                     let tri = t.tri as usize;
@@ -213,6 +273,11 @@ impl<H: Copy + Default> WallSet<H> {
         });
         // stable: keeps the key order within a particle
         self.contacts.sort_by_key(|c| c.particle);
+    }
+
+    /// How many spheres' candidate rows the last [`Self::rebuild`] carried over.
+    pub fn rows_carried(&self) -> usize {
+        self.rows_carried
     }
 
     /// Row offsets of the per-particle candidate triangle lists (for load balancing).
@@ -471,6 +536,120 @@ mod tests {
         assert_eq!(touches(&mut walls), Vec::new());
     }
 
+    /// Sphere radius and skin of the funnel tests (m).
+    const R: f64 = 0.0025;
+    const SKIN: f64 = 0.000625;
+
+    /// `n` centres near the walls of `f`: inside the funnel's box, within 1.5 R of the funnel.
+    fn near_the_walls(f: &VFunnel, n: usize, rng: &mut impl Rng) -> Vec<DVec3> {
+        let mut pos = Vec::new();
+        while pos.len() < n {
+            let p = DVec3::new(
+                rng.gen_range(-0.14..0.14),
+                rng.gen_range(-0.001..0.031),
+                rng.gen_range(-0.003..0.28),
+            );
+            if f.contains(p, -1.5 * R) && !f.contains(p, 1.5 * R) {
+                pos.push(p);
+            }
+        }
+        pos
+    }
+
+    /// The funnel's walls and gate (the gate second) for spheres of radius R with skin SKIN.
+    fn funnel_walls(meshes: &[TriMesh]) -> WallSet<()> {
+        WallSet::<()>::new(
+            meshes.to_vec(),
+            vec![false, true],
+            Vec::new(),
+            2.0 * R + SKIN,
+            R + SKIN,
+        )
+        .unwrap()
+    }
+
+    /// `p` moved by `dist` straight towards the nearest point of `meshes` (m).
+    fn towards_the_walls(p: DVec3, dist: f64, meshes: &[TriMesh]) -> DVec3 {
+        let q = meshes
+            .iter()
+            .flat_map(|m| (0..m.triangles.len()).map(move |t| m.triangle(t)))
+            .map(|[a, b, c]| closest_point_on_triangle(p, a, b, c).0)
+            .min_by(|x, y| p.distance(*x).total_cmp(&p.distance(*y)))
+            .unwrap();
+        p + (q - p).normalize() * dist
+    }
+
+    /// A row carried over at a rebuild (its sphere moved less than skin/2 since the row was
+    /// built) gives, until the next rebuild, the contacts of a row queried afresh, bit for
+    /// bit, through a re-ordering that drops a particle; a row whose sphere moved more is
+    /// queried again, and after a gate opens every row is.
+    #[test]
+    fn carried_rows_give_the_contacts_of_fresh_rows() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let pos = near_the_walls(&f, 2000, &mut rng);
+        let n = pos.len();
+        let mut walls = funnel_walls(&meshes);
+        let identity: Vec<u32> = (0..n as u32).collect();
+        walls.rebuild(&pos, &vec![R; n], SKIN, &identity, n);
+        assert_eq!(
+            walls.rows_carried(),
+            0,
+            "the first build queries every sphere"
+        );
+        // the even spheres move by just under skin/2 towards the walls, the odd ones by more
+        // (in a random direction); then the particles are re-ordered (reversed) and the last
+        // one is dropped
+        let moved: Vec<DVec3> = pos
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match i % 2 {
+                0 => towards_the_walls(*p, 0.499 * SKIN, &meshes),
+                _ => {
+                    let d = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                    *p + d.normalize() * 0.6 * SKIN
+                }
+            })
+            .collect();
+        let order: Vec<u32> = (0..n as u32 - 1).rev().collect();
+        let now: Vec<DVec3> = order.iter().map(|&o| moved[o as usize]).collect();
+        let radius = vec![R; now.len()];
+        walls.rebuild(&now, &radius, SKIN, &order, n);
+        let carried = order.iter().filter(|&&o| o % 2 == 0).count();
+        assert_eq!(walls.rows_carried(), carried);
+        let mut fresh = funnel_walls(&meshes);
+        fresh.rebuild(&now, &radius, SKIN, &identity[..now.len()], now.len());
+        // until the next rebuild each sphere moves up to skin/2 more, towards the walls
+        let later: Vec<DVec3> = now
+            .iter()
+            .map(|p| towards_the_walls(*p, 0.499 * SKIN, &meshes))
+            .collect();
+        let contacts = |w: &mut WallSet<()>| {
+            w.begin_pass();
+            let (geom, mut pass) = w.pass();
+            let mut got = Vec::new();
+            for (i, p) in later.iter().enumerate() {
+                pass.for_each_contact(&geom, i, *p, R, |t, _| {
+                    got.push((
+                        i,
+                        t.key,
+                        t.overlap.to_bits(),
+                        t.normal.to_array().map(f64::to_bits),
+                    ))
+                });
+            }
+            got
+        };
+        let (a, b) = (contacts(&mut walls), contacts(&mut fresh));
+        assert!(a.len() > 500, "only {} contacts", a.len());
+        assert_eq!(a, b);
+        // the gate opened: nothing is carried at the next rebuild
+        assert!(walls.open_gate());
+        walls.rebuild(&later, &radius, SKIN, &identity[..later.len()], later.len());
+        assert_eq!(walls.rows_carried(), 0);
+    }
+
     fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {
         let n = g.cand_row.len() - 1;
         (0..n as u32)
@@ -495,29 +674,11 @@ mod tests {
                 })
             })
             .collect();
-        let (r, skin) = (0.0025, 0.000625);
+        let (r, skin) = (R, SKIN);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        // centres near the walls: inside the funnel's box, within 1.5 r of the funnel
-        let mut pos = Vec::new();
-        while pos.len() < 3000 {
-            let p = DVec3::new(
-                rng.gen_range(-0.14..0.14),
-                rng.gen_range(-0.001..0.031),
-                rng.gen_range(-0.003..0.28),
-            );
-            if f.contains(p, -1.5 * r) && !f.contains(p, 1.5 * r) {
-                pos.push(p);
-            }
-        }
+        let pos = near_the_walls(&f, 3000, &mut rng);
         let radius = vec![r; pos.len()];
-        let mut walls = WallSet::<()>::new(
-            meshes.clone(),
-            vec![false, true],
-            Vec::new(),
-            2.0 * r + skin,
-            r + skin,
-        )
-        .unwrap();
+        let mut walls = funnel_walls(&meshes);
         let order: Vec<u32> = (0..pos.len() as u32).collect();
         walls.rebuild(&pos, &radius, skin, &order, pos.len());
         // the filter drops some of the triangles the grid's cells hold (here, with every
@@ -538,25 +699,15 @@ mod tests {
         );
         // half of the spheres move by almost skin/2 straight towards the nearest wall point
         // (the worst case), the others by a random step
-        let nearest = |p: DVec3| {
-            all.iter()
-                .map(|t| {
-                    let [a, b, c] = meshes[t.mesh as usize].triangle(t.tri as usize);
-                    closest_point_on_triangle(p, a, b, c).0
-                })
-                .min_by(|x, y| p.distance(*x).total_cmp(&p.distance(*y)))
-                .unwrap()
-        };
         let moved: Vec<DVec3> = pos
             .iter()
             .enumerate()
-            .map(|(i, p)| {
-                let d = if i % 2 == 0 {
-                    nearest(*p) - *p
-                } else {
-                    DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5
-                };
-                *p + d.normalize() * (0.499 * skin * rng.gen::<f64>().max(((i + 1) % 2) as f64))
+            .map(|(i, p)| match i % 2 {
+                0 => towards_the_walls(*p, 0.499 * skin, &meshes),
+                _ => {
+                    let d = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                    *p + d.normalize() * (0.499 * skin * rng.gen::<f64>())
+                }
             })
             .collect();
         walls.begin_pass();
