@@ -579,6 +579,27 @@ mod tests {
         p + (q - p).normalize() * dist
     }
 
+    /// `pos` moved: the even spheres by just under skin/2 straight towards the nearest wall
+    /// point (the worst case), the odd ones in a random direction by `odd(u)`, u uniform in
+    /// [0, 1).
+    fn step_apart(
+        pos: &[DVec3],
+        meshes: &[TriMesh],
+        rng: &mut impl Rng,
+        odd: impl Fn(f64) -> f64,
+    ) -> Vec<DVec3> {
+        pos.iter()
+            .enumerate()
+            .map(|(i, p)| match i % 2 {
+                0 => towards_the_walls(*p, 0.499 * SKIN, meshes),
+                _ => {
+                    let d = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                    *p + d.normalize() * odd(rng.gen())
+                }
+            })
+            .collect()
+    }
+
     /// A row carried over at a rebuild (its sphere moved less than skin/2 since the row was
     /// built) gives, until the next rebuild, the contacts of a row queried afresh, bit for
     /// bit, through a re-ordering that drops a particle; a row whose sphere moved more is
@@ -601,17 +622,7 @@ mod tests {
         // the even spheres move by just under skin/2 towards the walls, the odd ones by more
         // (in a random direction); then the particles are re-ordered (reversed) and the last
         // one is dropped
-        let moved: Vec<DVec3> = pos
-            .iter()
-            .enumerate()
-            .map(|(i, p)| match i % 2 {
-                0 => towards_the_walls(*p, 0.499 * SKIN, &meshes),
-                _ => {
-                    let d = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
-                    *p + d.normalize() * 0.6 * SKIN
-                }
-            })
-            .collect();
+        let moved = step_apart(&pos, &meshes, &mut rng, |_| 0.6 * SKIN);
         let order: Vec<u32> = (0..n as u32 - 1).rev().collect();
         let now: Vec<DVec3> = order.iter().map(|&o| moved[o as usize]).collect();
         let radius = vec![R; now.len()];
@@ -699,17 +710,7 @@ mod tests {
         );
         // half of the spheres move by almost skin/2 straight towards the nearest wall point
         // (the worst case), the others by a random step
-        let moved: Vec<DVec3> = pos
-            .iter()
-            .enumerate()
-            .map(|(i, p)| match i % 2 {
-                0 => towards_the_walls(*p, 0.499 * skin, &meshes),
-                _ => {
-                    let d = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
-                    *p + d.normalize() * (0.499 * skin * rng.gen::<f64>())
-                }
-            })
-            .collect();
+        let moved = step_apart(&pos, &meshes, &mut rng, |u| 0.499 * skin * u);
         walls.begin_pass();
         let (geom, mut pass) = walls.pass();
         // the particles that can touch: exactly those with candidates, any sub-range
