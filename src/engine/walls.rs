@@ -169,13 +169,14 @@ impl<H: Copy + Default> WallSet<H> {
     /// the contact history through the particle re-ordering `order` (new index -> old index;
     /// old particles missing from `order` were removed).
     ///
-    /// A row stays valid while its sphere's centre is within skin of where the row was built:
-    /// a triangle left out was at least radius + skin away, so it is still not touched, and a
-    /// projection deeper than skin inside a face stays inside it. Between two rebuilds a
-    /// centre moves at most skin/2 (the neighbour list's criterion), so the row of a sphere
-    /// that has moved less than skin/2 since its row was built serves until the next rebuild
-    /// too: it is carried over instead of queried again (the walls are fixed; after a gate
-    /// opens every sphere is queried). The contacts, and their order, are the same either way.
+    /// A row's triangles serve while its sphere's centre is within skin of where the row was
+    /// built: a triangle left out was at least radius + skin away, so it is still not touched.
+    /// Between two rebuilds a centre moves at most skin/2 (the neighbour list's criterion), so
+    /// the triangles of a sphere that has moved less than skin/2 since its row was built serve
+    /// until the next rebuild too: they are carried over instead of queried again (the walls
+    /// are fixed; after a gate opens every sphere is queried), and only their face regions are
+    /// marked again from the centre (more than a skin deep: inside until the next rebuild).
+    /// The contacts, their order and the formula each is computed by are the same either way.
     pub fn rebuild(
         &mut self,
         pos: &[DVec3],
