@@ -171,7 +171,7 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     let out = dir.path().join("bench.md");
     let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
         .args(["bench", "reference_inputs/vfunnel_small.toml"])
-        .args(["--sizes", "300", "--steps", "100", "--settle", "0.01"])
+        .args(["--sizes", "300", "--steps", "3000", "--settle", "0.01"])
         .args(["--kernels", "scalar", "--peers", "liggghts", "--out"])
         .arg(&out)
         .env("FRESHDEM_LIGGGHTS", &slow)
@@ -187,10 +187,12 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
         .split_whitespace()
         .filter_map(|w| w.trim_matches(|c: char| !c.is_ascii_digit()).parse().ok())
         .collect();
-    // N, --steps, then the settle's and the discharge's steps: 100 times 4, 16 or 64
-    assert_eq!(steps[..2], [300, 100], "{note}");
+    // N, --steps, then the settle's and the discharge's steps: 3000 times 4, 16 or 64 (3000
+    // steps of 300 spheres take LIGGGHTS well under the 1 s start-up; the longest run's
+    // timed part, seconds long, stands clear of the start-up's scatter on a loaded machine)
+    assert_eq!(steps[..2], [300, 3000], "{note}");
     for s in &steps[2..] {
-        assert!([400, 1600, 6400].contains(s), "{note}");
+        assert!([12_000, 48_000, 192_000].contains(s), "{note}");
     }
     let serial = row(&table, "liggghts");
     for c in [5, 6, 9, 10] {
