@@ -8,12 +8,16 @@ use common::peers::peer_available;
 use freshdem::peers::Engine;
 use std::process::Command;
 
+/// `freshdem bench` on the small funnel with `args`.
+fn bench_cmd(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_freshdem"));
+    c.args(["bench", "reference_inputs/vfunnel_small.toml"])
+        .args(args);
+    c
+}
+
 fn bench(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_freshdem"))
-        .args(["bench", "reference_inputs/vfunnel_small.toml"])
-        .args(args)
-        .output()
-        .unwrap()
+    bench_cmd(args).output().unwrap()
 }
 
 /// The cells of the table row whose engine column is `engine`.
@@ -169,9 +173,7 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     use std::os::unix::fs::PermissionsExt as _;
     std::fs::set_permissions(&slow, std::fs::Permissions::from_mode(0o755)).unwrap();
     let out = dir.path().join("bench.md");
-    let r = Command::new(env!("CARGO_BIN_EXE_freshdem"))
-        .args(["bench", "reference_inputs/vfunnel_small.toml"])
-        .args(["--sizes", "300", "--steps", "3000", "--settle", "0.01"])
+    let r = bench_cmd(&["--sizes", "300", "--steps", "3000", "--settle", "0.01"])
         .args(["--kernels", "scalar", "--peers", "liggghts", "--out"])
         .arg(&out)
         .env("FRESHDEM_LIGGGHTS", &slow)

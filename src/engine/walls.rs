@@ -75,6 +75,14 @@ pub struct WallSet<H: Copy + Default> {
     new_of_old: Vec<u32>,
 }
 
+/// The plane of triangle `tri` (vertices `abc`) of `m` if the projection of `p` lies more than
+/// `skin` deep inside it: then it stays inside while the centre moves less than a skin, and the
+/// contact is a plane contact. Fresh and carried rows mark their face regions with this alone.
+fn deep_face(m: &TriMesh, tri: usize, abc: [DVec3; 3], p: DVec3, skin: f64) -> Option<FacePlane> {
+    let [a, b, c] = abc;
+    (face_depth(p, a, b, c, m.normals[tri]) > skin).then(|| FacePlane::of(m, tri))
+}
+
 /// The candidate rows of the last rebuild (see [`WallSet::rebuild`]), indexed by the particle
 /// indices before the re-ordering.
 #[derive(Debug, Default)]
@@ -191,7 +199,7 @@ impl<H: Copy + Default> WallSet<H> {
         std::mem::swap(&mut self.cand_in_face, &mut old.in_face);
         std::mem::swap(&mut self.cand_key, &mut old.key);
         std::mem::swap(&mut self.built_at, &mut old.built_at);
-        let reuse = !self.rows_stale && old.built_at.len() == n_old && old.row.len() == n_old + 1;
+        let reuse = !self.rows_stale && old.built_at.len() == n_old;
         self.rows_stale = false;
         self.rows_carried = 0;
         self.cand_row.clear();
@@ -215,9 +223,8 @@ impl<H: Copy + Default> WallSet<H> {
                     for t in &old.cand[s..e] {
                         let m = &meshes[t.mesh as usize];
                         let tri = t.tri as usize;
-                        let [a, b, c] = m.triangle(tri);
-                        let deep = face_depth(*p, a, b, c, m.normals[tri]) > skin;
-                        self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                        let face = deep_face(m, tri, m.triangle(tri), *p, skin);
+                        self.cand_in_face.push(face);
                     }
                     self.built_at.push(old.built_at[o]);
                     self.cand_row.push(self.cand.len() as u32);
@@ -244,9 +251,11 @@ impl<H: Copy + Default> WallSet<H> {
                     let (q, feature) = closest_point_on_triangle(*p, a, b, c);
                     if p.distance_squared(q) < reach * reach {
                         self.cand.push(*t);
-                        let deep = feature == Feature::Face
-                            && face_depth(*p, a, b, c, m.normals[tri]) > skin;
-                        self.cand_in_face.push(deep.then(|| FacePlane::of(m, tri)));
+                        let face = match feature {
+                            Feature::Face => deep_face(m, tri, [a, b, c], *p, skin),
+                            _ => None,
+                        };
+                        self.cand_in_face.push(face);
                         self.cand_key
                             .push(group_offset[t.mesh as usize] + m.face_group[tri]);
                     }
