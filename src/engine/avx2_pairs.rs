@@ -41,7 +41,7 @@ pub fn cpu_supports() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
 }
 
-const LANES: usize = 4;
+pub(super) const LANES: usize = 4;
 /// Touching pairs queued before they are evaluated (a multiple of 2 vectors).
 const QUEUE: usize = 64;
 /// Room for one more vector of entries past a full queue (and for a second vector's reads).
@@ -286,7 +286,7 @@ fn add_lanes<const SPILL: bool>(
 /// `base[idx[l]]` in lane l.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn gather(idx: &[i32; LANES], base: *const f64) -> __m256d {
+pub(super) unsafe fn gather(idx: &[i32; LANES], base: *const f64) -> __m256d {
     let v = _mm_loadu_si128(idx.as_ptr() as *const __m128i);
     _mm256_i32gather_pd::<8>(base, v)
 }
@@ -298,7 +298,7 @@ unsafe fn gather(idx: &[i32; LANES], base: *const f64) -> __m256d {
 /// The CPU must have AVX2; `v + 3 idx[l]` must be valid for reads of 3 f64 for every lane.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn load3(idx: &[i32; LANES], v: *const f64) -> [__m256d; 3] {
+pub(super) unsafe fn load3(idx: &[i32; LANES], v: *const f64) -> [__m256d; 3] {
     let three = _mm256_setr_epi64x(-1, -1, -1, 0);
     let row = |l: usize| _mm256_maskload_pd(v.add(3 * idx[l] as usize), three);
     let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
@@ -535,25 +535,31 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
 /// The contact kinematics of one vector of contacts, in the scalar
 /// [`crate::laws::ContactKinematics`]'s terms.
 #[derive(Clone, Copy)]
-struct Kinematics {
-    n: [__m256d; 3],
-    delta: __m256d,
-    r_eff: __m256d,
-    m_eff: __m256d,
-    v_rel: [__m256d; 3],
-    c_i: __m256d,
-    c_j: __m256d,
-    wi: [__m256d; 3],
-    wj: [__m256d; 3],
+pub(super) struct Kinematics {
+    pub n: [__m256d; 3],
+    pub delta: __m256d,
+    pub r_eff: __m256d,
+    pub m_eff: __m256d,
+    pub v_rel: [__m256d; 3],
+    pub c_i: __m256d,
+    pub c_j: __m256d,
+    pub wi: [__m256d; 3],
+    pub wj: [__m256d; 3],
 }
 
 /// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
 /// operation, on four contacts: the pair constants `k` (2 E*, 8 G*, 4/3 E*,
 /// -2 sqrt(5/6) beta, sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt`
 /// (s) in; the force on i (N), the torques on i and j (N m) and the new history out.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
+///
+/// Always inlined, into the pair kernel and the wall law ([`super::avx2_walls`]): called, it
+/// would pass its twelve result vectors through memory (a quarter more time per contact
+/// measured), and a `target_feature` function cannot be forced inline.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline(always)]
+pub(super) unsafe fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
     kin: &Kinematics,
     k: &[__m256d; 6],
     xi0: [__m256d; 3],

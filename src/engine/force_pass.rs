@@ -26,9 +26,9 @@ pub struct PassInput<'a> {
     /// Evaluate the pairs with the AVX-512 kernel ([`super::avx512_pairs`]); the caller checked
     /// that the CPU has it. Ignored for a law the kernel does not implement.
     pub vector: bool,
-    /// Evaluate the pairs with the AVX2 kernel ([`super::avx2_pairs`]; the wall law stays
-    /// scalar with it); the caller checked that the CPU has it. Ignored for a law the kernel
-    /// does not implement, and when `vector` is set.
+    /// Evaluate the pairs with the AVX2 kernel ([`super::avx2_pairs`], and with one material
+    /// the wall law, [`super::avx2_walls`]); the caller checked that the CPU has it. Ignored
+    /// for a law the kernel does not implement, and when `vector` is set.
     pub avx2: bool,
     /// `Some((radius, mass))` when every sphere has this radius and mass: the vector kernel
     /// then broadcasts them instead of gathering them per pair ([`uniform_spheres`]).
@@ -87,6 +87,7 @@ impl WallQueue {
         }
     }
 
+    #[inline(always)]
     fn push(&mut self, i: usize, normal: DVec3, delta: f64, hist: [f64; 3]) {
         self.particle.push(i as i32);
         self.delta.push(delta);
@@ -131,7 +132,7 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     }
     // particle–wall
     let (geom, pass) = walls;
-    if inp.vector && vector_walls::<M>(props, inp, geom, pass, out) {
+    if (inp.vector || inp.avx2) && vector_walls::<M>(props, inp, geom, pass, out) {
         return;
     }
     let mut wall_contacts = |i: usize| {
@@ -287,10 +288,10 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
     }
 }
 
-/// The wall contacts of `out`'s range with the AVX-512 law when it implements `M` and the
-/// spheres have one material; false (nothing done) otherwise. The geometry runs first for the
-/// whole range (the contacts and their previous histories go into the queue), then the law on
-/// eight contacts at a time, then each sphere gets the sum of its contacts' forces, summed in
+/// The wall contacts of `out`'s range with the AVX-512 law (`inp.vector`) or else the AVX2
+/// one, when it implements `M` and the spheres have one material; false (nothing done)
+/// otherwise. The geometry runs first for the whole range (the contacts and their previous
+/// histories go into the queue), then the law on eight or four contacts at a time, then each sphere gets the sum of its contacts' forces, summed in
 /// contact order as the scalar loop of [`run_pass`] sums them.
 #[inline(always)]
 fn vector_walls<M: ContactLaw>(
@@ -330,13 +331,16 @@ fn vector_walls<M: ContactLaw>(
             Some(reach) => reach.iter().for_each(|&i| geometry(i as usize)),
             _ => (lo..hi).for_each(geometry),
         }
-        // SAFETY: the caller set `vector` only after `cpu_supports()`; the queue's particles
-        // are of this pass's range
+        use super::{avx2_walls as avx2, avx512_walls as avx512};
+        let wall = props.wall(0);
+        // SAFETY: the caller set `vector` or `avx2` only after that kernel's `cpu_supports()`;
+        // the queue's particles are of this pass's range
         unsafe {
-            if keep_attractive {
-                super::avx512_walls::hertz_history_walls::<true>(props.wall(0), inp, q);
-            } else {
-                super::avx512_walls::hertz_history_walls::<false>(props.wall(0), inp, q);
+            match (keep_attractive, inp.vector) {
+                (true, true) => avx512::hertz_history_walls::<true>(wall, inp, q),
+                (false, true) => avx512::hertz_history_walls::<false>(wall, inp, q),
+                (true, false) => avx2::hertz_history_walls::<true>(wall, inp, q),
+                (false, false) => avx2::hertz_history_walls::<false>(wall, inp, q),
             }
         }
         // one queue entry per contact pushed, in order

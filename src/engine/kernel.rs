@@ -1,8 +1,9 @@
 //! Which code evaluates the particle–particle contacts: the scalar reference loop, the
 //! AVX-512 kernel ([`super::avx512_pairs`]; with one particle material also the wall contact
-//! law, [`super::avx512_walls`], and the kicks, [`super::avx512_kick`]) or the AVX2 kernel
-//! ([`super::avx2_pairs`], the pairs only) where the CPU has it and the contact law is one it
-//! implements. Chosen at run time; all give identical bits, so the choice is about speed only.
+//! law, [`super::avx512_walls`]; and the kicks, [`super::avx512_kick`]) or the AVX2 kernel
+//! (likewise [`super::avx2_pairs`], [`super::avx2_walls`] and [`super::avx2_kick`]) where the
+//! CPU has it and the contact law is one it implements. Chosen at run time; all give identical
+//! bits, so the choice is about speed only.
 
 use crate::laws::ContactLaw;
 

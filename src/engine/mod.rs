@@ -8,6 +8,8 @@ pub mod avx2_pairs; // performance issue: the pair kernel where AVX-512 is missi
 #[cfg(target_arch = "x86_64")]
 pub mod avx2_scan; // performance issue: the list rebuild's distance test with AVX2
 #[cfg(target_arch = "x86_64")]
+pub mod avx2_walls; // performance issue: the wall contact law with AVX2
+#[cfg(target_arch = "x86_64")]
 pub mod avx512_kick; // performance issue: the vector kicks and drift
 #[cfg(target_arch = "x86_64")]
 pub mod avx512_pairs; // performance issue: the vector pair kernel
