@@ -481,14 +481,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
 
     // pair constants
     let k = if props.n_materials() == 1 {
-        [
-            _mm256_set1_pd(single.two_e),
-            _mm256_set1_pd(single.eight_g),
-            _mm256_set1_pd(single.four_thirds_e),
-            _mm256_set1_pd(single.minus_two_sqrt56_beta),
-            _mm256_set1_pd(single.st_over_sn_sqrt),
-            _mm256_set1_pd(single.mu),
-        ]
+        single.in_law_order().map(|x| _mm256_set1_pd(x))
     } else {
         // offsets of the lanes' PairProps in the table viewed as f64
         let stride_row = (props.n_materials() + 1) * PROPS_STRIDE;

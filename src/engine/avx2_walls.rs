@@ -45,15 +45,9 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         q.force[a].resize(padded, 0.0);
         q.torque[a].resize(padded, 0.0);
     }
-    let c = LawConsts::of(wall);
-    let k = [
-        _mm256_set1_pd(c.two_e),
-        _mm256_set1_pd(c.eight_g),
-        _mm256_set1_pd(c.four_thirds_e),
-        _mm256_set1_pd(c.minus_two_sqrt56_beta),
-        _mm256_set1_pd(c.st_over_sn_sqrt),
-        _mm256_set1_pd(c.mu),
-    ];
+    let k = LawConsts::of(wall)
+        .in_law_order()
+        .map(|x| _mm256_set1_pd(x));
     let dt = _mm256_set1_pd(inp.dt);
     let zero = _mm256_setzero_pd();
     let half = _mm256_set1_pd(0.5);

@@ -84,6 +84,18 @@ impl LawConsts {
             mu: p.mu,
         }
     }
+
+    /// The constants in the order the vector laws take them (`k` of `hertz_history_law`).
+    pub fn in_law_order(&self) -> [f64; 6] {
+        [
+            self.two_e,
+            self.eight_g,
+            self.four_thirds_e,
+            self.minus_two_sqrt56_beta,
+            self.st_over_sn_sqrt,
+            self.mu,
+        ]
+    }
 }
 
 /// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
@@ -532,14 +544,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
 
     // pair constants
     let k = if props.n_materials() == 1 {
-        [
-            _mm512_set1_pd(single.two_e),
-            _mm512_set1_pd(single.eight_g),
-            _mm512_set1_pd(single.four_thirds_e),
-            _mm512_set1_pd(single.minus_two_sqrt56_beta),
-            _mm512_set1_pd(single.st_over_sn_sqrt),
-            _mm512_set1_pd(single.mu),
-        ]
+        single.in_law_order().map(|x| _mm512_set1_pd(x))
     } else {
         // offsets of the lanes' PairProps in the table viewed as f64
         let mut p8 = [0i32; LANES];
