@@ -545,9 +545,10 @@ pub(super) struct Kinematics {
 /// -2 sqrt(5/6) beta, sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt`
 /// (s) in; the force on i (N), the torques on i and j (N m) and the new history out.
 ///
-/// Always inlined, into the pair kernel and the wall law ([`super::avx2_walls`]): called, it
-/// would pass its twelve result vectors through memory (a quarter more time per contact
-/// measured), and a `target_feature` function cannot be forced inline.
+/// Always inlined, into the pair kernel and the wall law ([`super::avx2_walls`]): left to the
+/// compiler with two callers it was called instead, passing its twelve result vectors through
+/// memory (14.6% of the profile's samples in that call alone), and a `target_feature`
+/// function cannot be forced inline.
 ///
 /// # Safety
 /// The CPU must support AVX2.
