@@ -88,7 +88,7 @@ impl WallQueue {
     }
 
     #[inline(always)]
-    fn push(&mut self, i: usize, normal: DVec3, delta: f64, hist: [f64; 3]) {
+    pub(super) fn push(&mut self, i: usize, normal: DVec3, delta: f64, hist: [f64; 3]) {
         self.particle.push(i as i32);
         self.delta.push(delta);
         for a in 0..3 {

@@ -26,6 +26,7 @@ pub mod neighbour;
 pub mod particles;
 pub mod split_fill; // performance issue: rebuild arrays written by the thread that reads them
 pub mod team;
+mod wall_check; // tests of the vector wall laws
 pub mod walls;
 pub mod watchdog;
 pub mod world;
