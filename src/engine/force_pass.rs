@@ -291,8 +291,9 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
 /// The wall contacts of `out`'s range with the AVX-512 law (`inp.vector`) or else the AVX2
 /// one, when it implements `M` and the spheres have one material; false (nothing done)
 /// otherwise. The geometry runs first for the whole range (the contacts and their previous
-/// histories go into the queue), then the law on eight or four contacts at a time, then each sphere gets the sum of its contacts' forces, summed in
-/// contact order as the scalar loop of [`run_pass`] sums them.
+/// histories go into the queue), then the law on eight or four contacts at a time, then each
+/// sphere gets the sum of its contacts' forces, summed in contact order as the scalar loop of
+/// [`run_pass`] sums them.
 #[inline(always)]
 fn vector_walls<M: ContactLaw>(
     props: &PropTable,
