@@ -40,10 +40,14 @@ impl CellGrid {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
-    /// Bins `pos` into cells of at least `min_cell` and returns the order that sorts particles
-    /// by cell (counting sort: stable, so deterministic).
-    fn bin(&mut self, pos: &[DVec3], min_cell: f64, order: &mut Vec<u32>) {
+    /// Bins `pos` into cells of at least `min_cell` and returns in `order` the particles with
+    /// `keep[i]` sorted by cell (counting sort: stable, so deterministic). The grid spans the
+    /// bounding box of all of `pos`, dropped particles included, and `start` counts only the
+    /// kept ones: the grid and the order of sorting all and dropping afterwards, in one pass
+    /// fewer over the cells and the particles.
+    fn bin(&mut self, pos: &[DVec3], keep: &[bool], min_cell: f64, order: &mut Vec<u32>) {
         let n = pos.len();
+        debug_assert_eq!(keep.len(), n);
         let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
         for p in pos {
             lo = lo.min(*p);
@@ -68,49 +72,30 @@ impl CellGrid {
             (ext.z / cell) as usize + 1,
         ];
         let ncell = self.dims[0] * self.dims[1] * self.dims[2];
+        // the count of cell c goes to start[c + 2]: after the prefix sum start[c + 1] is where
+        // cell c begins, the fill pointer that ends where cell c + 1 begins
         self.start.clear();
-        self.start.resize(ncell + 1, 0);
+        self.start.resize(ncell + 2, 0);
         self.cell_of.clear();
-        for p in pos {
+        for (p, &k) in pos.iter().zip(keep) {
             let c = self.index(self.coords(*p)) as u32;
             self.cell_of.push(c);
-            self.start[c as usize + 1] += 1;
+            self.start[c as usize + 2] += k as u32;
         }
-        for c in 0..ncell {
+        for c in 1..=ncell {
             self.start[c + 1] += self.start[c];
         }
+        let kept = self.start[ncell + 1] as usize;
         order.clear();
-        order.resize(n, 0);
-        // fill pointers: reuse cell_of's storage is not possible (it is read), so use `start`
-        // shifted by one cell and restore it afterwards
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut self.start[c as usize];
-            order[*slot as usize] = i as u32;
-            *slot += 1;
+        order.resize(kept, 0);
+        for (i, (&c, &k)) in self.cell_of.iter().zip(keep).enumerate() {
+            if k {
+                let slot = &mut self.start[c as usize + 1];
+                order[*slot as usize] = i as u32;
+                *slot += 1;
+            }
         }
-        // start[c] now holds the end of cell c, which is the start of cell c+1
-        for c in (1..=ncell).rev() {
-            self.start[c] = self.start[c - 1];
-        }
-        self.start[0] = 0;
-    }
-
-    /// Recomputes the cell ranges for the particles `kept` (indices into the positions of the
-    /// last [`Self::bin`], in its order): the cells those positions were binned into.
-    fn recount(&mut self, kept: &[u32]) {
-        let ncell = self.dims[0] * self.dims[1] * self.dims[2];
-        self.start.clear();
-        self.start.resize(ncell + 1, 0);
-        let mut last = 0;
-        for &o in kept {
-            let c = self.cell_of[o as usize] as usize;
-            debug_assert!(c >= last, "particles must be sorted by cell");
-            last = c;
-            self.start[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.start[c + 1] += self.start[c];
-        }
+        self.start.truncate(ncell + 1);
     }
 }
 
@@ -242,12 +227,8 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let rmax = p.max_radius();
         let min_cell = 2.0 * rmax + self.skin;
         let mut order = std::mem::take(&mut self.order);
-        self.grid.bin(&p.pos, min_cell, &mut order);
-        order.retain(|&o| keep[o as usize]);
+        self.grid.bin(&p.pos, keep, min_cell, &mut order);
         p.reorder(&order, &mut self.reorder, team);
-        // recount the kept particles on the same grid (the cells they were binned into): they
-        // stay sorted, cells contiguous
-        self.grid.recount(&order);
         self.order = order;
 
         std::mem::swap(&mut self.row, &mut self.old_row);
