@@ -74,6 +74,10 @@ pub struct World<M: ContactLaw> {
     pub removed_energy: f64,
     pub(crate) alive: Vec<bool>, // bonds issue: pub(crate) for engine::clumps
     dead_waiting: u64,
+    /// The particles within a skin above the sink at the last list build, and the `sink_z`
+    /// they were found for: until a rebuild is due no other particle can be below the sink
+    sink_watch: Vec<u32>,
+    sink_watch_z: f64,
     // bonds issue: the bond and clump stages, absent unless the scene calls for them
     pub bonds: Option<BondSet>,
     pub clumps: Option<ClumpSet>,
@@ -101,6 +105,15 @@ struct KickInput<'a> {
     vector: bool,
     /// Else run the AVX2 loops ([`super::avx2_kick`], same bits); the CPU was checked.
     avx2: bool,
+}
+
+/// Lists in `watch` the particles whose centre is below `z` (positions at a list build). With
+/// `z` = sink + skin, no other particle can reach the sink before the list is rebuilt, since
+/// that happens once one has moved skin/2.
+fn watch_sink(pos: &[DVec3], z: f64, watch: &mut Vec<u32>) {
+    watch.clear();
+    let below = pos.iter().enumerate().filter(|(_, x)| x.z < z);
+    watch.extend(below.map(|(i, _)| i as u32));
 }
 
 /// Half kick and drift of spheres `lo..lo + vel.len()`; true if one moved more than
@@ -209,6 +222,8 @@ impl<M: ContactLaw> World<M> {
             removed_energy: 0.0,
             alive: vec![true; n],
             dead_waiting: 0,
+            sink_watch: Vec::new(),
+            sink_watch_z: f64::NAN,
             bonds: None,
             clumps: None,
             team: None,
@@ -256,28 +271,21 @@ impl<M: ContactLaw> World<M> {
                 moved = self.nlist.needs_rebuild(&self.particles.pos);
             }
         }
-        // 2. sink
+        // 2. sink: while no particle has moved more than skin/2 since the list build (no
+        // rebuild due), only those built within a skin above the sink can be below it
         let t_new = self.time + dt;
         let mut any_dead = false;
-        for i in 0..self.particles.len() {
-            if self.alive[i] && self.particles.pos[i].z < self.sink_z {
-                // bonds issue: clump members leave with their clump (below)
-                if EFFECTS && self.clumps.as_ref().is_some_and(|c| c.is_member(i)) {
-                    continue;
-                }
-                self.alive[i] = false;
-                any_dead = true;
-                let p = &self.particles;
-                self.exits.push(Exit {
-                    id: p.id[i],
-                    time: t_new,
-                    mass: p.mass[i],
-                });
-                self.removed_energy += 0.5 * p.mass[i] * p.vel[i].length_squared()
-                    + 0.5 * p.omega[i].length_squared() / p.inv_inertia[i]
-                    - p.mass[i] * self.gravity.dot(p.pos[i]);
+        let watch = std::mem::take(&mut self.sink_watch);
+        if moved || self.sink_watch_z != self.sink_z {
+            for i in 0..self.particles.len() {
+                any_dead |= self.sink_if_below::<EFFECTS>(i, t_new);
+            }
+        } else {
+            for &i in &watch {
+                any_dead |= self.sink_if_below::<EFFECTS>(i as usize, t_new);
             }
         }
+        self.sink_watch = watch;
         if EFFECTS {
             if let Some(c) = self.clumps.as_mut() {
                 any_dead |= c.sink(
@@ -309,6 +317,30 @@ impl<M: ContactLaw> World<M> {
         }
         self.time = t_new;
         self.steps += 1;
+    }
+
+    /// Discharges particle `i` at `t_new` if it is alive and below the sink (clump members
+    /// leave with their clump, in the clump stage); true if it was.
+    #[inline]
+    fn sink_if_below<const EFFECTS: bool>(&mut self, i: usize, t_new: f64) -> bool {
+        if !(self.alive[i] && self.particles.pos[i].z < self.sink_z) {
+            return false;
+        }
+        // bonds issue: clump members leave with their clump
+        if EFFECTS && self.clumps.as_ref().is_some_and(|c| c.is_member(i)) {
+            return false;
+        }
+        self.alive[i] = false;
+        let p = &self.particles;
+        self.exits.push(Exit {
+            id: p.id[i],
+            time: t_new,
+            mass: p.mass[i],
+        });
+        self.removed_energy += 0.5 * p.mass[i] * p.vel[i].length_squared()
+            + 0.5 * p.omega[i].length_squared() / p.inv_inertia[i]
+            - p.mass[i] * self.gravity.dot(p.pos[i]);
+        true
     }
 
     /// First half kick and drift of every sphere (velocity Verlet, as LIGGGHTS
@@ -426,17 +458,25 @@ impl<M: ContactLaw> World<M> {
         };
         // new index -> old index of the re-ordered particles
         let order = &self.nlist.order[..];
-        // the wall candidate query and the touching-pair count of the split's cost model are
-        // independent: on two threads they run side by side
+        // the wall candidate query, and the touching-pair count of the split's cost model and
+        // the sink's watch list, are independent: on two threads they run side by side
         let walls = &mut self.walls;
         let p = &self.particles;
+        let (watch, sink_z) = (&mut self.sink_watch, self.sink_z);
+        self.sink_watch_z = sink_z;
         match self.team.as_ref() {
-            None => walls.rebuild(&p.pos, &p.radius, skin, order, n_old),
+            None => {
+                walls.rebuild(&p.pos, &p.radius, skin, order, n_old);
+                watch_sink(&p.pos, sink_z + skin, watch);
+            }
             Some(team) => {
                 let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
                 team.join(
                     || walls.rebuild(&p.pos, &p.radius, skin, order, n_old),
-                    || touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix),
+                    || {
+                        touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix);
+                        watch_sink(&p.pos, sink_z + skin, watch);
+                    },
                 );
             }
         }
