@@ -62,7 +62,7 @@ fn energy_is_conserved_without_damping_over_1e5_steps() {
         if step % 100 == 0 {
             let e = w.energies().total();
             worst = worst.max((e - e0).abs() / e0);
-            contacts_seen += w.walls.contacts.len();
+            contacts_seen += w.walls.contact_count();
         }
     }
     assert!(

@@ -306,7 +306,7 @@ fn sphere_resting_on_a_mesh_vertex_and_edge_feels_its_weight_once() {
             "{what}: overlap {} vs {delta}",
             r - z
         );
-        assert_eq!(w.walls.contacts.len(), 1, "{what}: exactly one contact");
+        assert_eq!(w.walls.contact_count(), 1, "{what}: exactly one contact");
         assert!(
             (w.particles.pos[0] - xy).truncate().length() < 1e-9,
             "{what}: no sideways push"

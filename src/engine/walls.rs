@@ -64,12 +64,17 @@ pub struct WallSet<H: Copy + Default> {
     rows_carried: usize,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
-    /// contacts of the current step, sorted by particle
-    pub contacts: Vec<WallContact<H>>,
+    /// contacts of the current step, sorted by particle: those of the particles below
+    /// `contacts_split` here, the rest in `contacts_b` (a split pass leaves each thread's
+    /// contacts where it wrote them: joining them would move the second thread's to the first
+    /// thread's core and back at every step)
+    contacts: Vec<WallContact<H>>,
     prev: Vec<WallContact<H>>,
     hits: Vec<WallHit>,
     // the second thread's output and scratch in a split pass
     contacts_b: Vec<WallContact<H>>,
+    prev_b: Vec<WallContact<H>>,
+    contacts_split: usize,
     hits_b: Vec<WallHit>,
     query: Vec<TriRef>,
     new_of_old: Vec<u32>,
@@ -138,6 +143,8 @@ impl<H: Copy + Default> WallSet<H> {
             prev: Vec::new(),
             hits: Vec::new(),
             contacts_b: Vec::new(),
+            prev_b: Vec::new(),
+            contacts_split: usize::MAX,
             hits_b: Vec::new(),
             query: Vec::new(),
             new_of_old: Vec::new(),
@@ -275,6 +282,7 @@ impl<H: Copy + Default> WallSet<H> {
         for (new, &old) in order.iter().enumerate() {
             self.new_of_old[old as usize] = new as u32;
         }
+        self.join_contacts();
         let map = &self.new_of_old;
         self.contacts.retain_mut(|c| {
             let n = map.get(c.particle as usize).copied().unwrap_or(u32::MAX);
@@ -295,10 +303,28 @@ impl<H: Copy + Default> WallSet<H> {
         &self.cand_row
     }
 
+    /// The contacts of the current step, sorted by particle.
+    pub fn contacts(&self) -> impl Iterator<Item = &WallContact<H>> + '_ {
+        self.contacts.iter().chain(&self.contacts_b)
+    }
+
+    /// How many contacts the current step has.
+    pub fn contact_count(&self) -> usize {
+        self.contacts.len() + self.contacts_b.len()
+    }
+
+    /// Moves the contacts of a split pass's second thread after the first's.
+    fn join_contacts(&mut self) {
+        self.contacts.append(&mut self.contacts_b);
+        self.contacts_split = usize::MAX;
+    }
+
     /// Starts a force pass: the contacts of the last step become the history source.
     pub fn begin_pass(&mut self) {
         std::mem::swap(&mut self.contacts, &mut self.prev);
+        std::mem::swap(&mut self.contacts_b, &mut self.prev_b);
         self.contacts.clear();
+        self.contacts_b.clear();
     }
 
     /// The whole pass on one thread (after [`Self::begin_pass`]).
@@ -308,11 +334,18 @@ impl<H: Copy + Default> WallSet<H> {
     }
 
     /// The pass split between two threads: particles `< at` and `>= at` (after
-    /// [`Self::begin_pass`]; call [`Self::end_split`] when both are done).
+    /// [`Self::begin_pass`]). Each thread's contacts stay in its own list until the split
+    /// changes or the list is rebuilt.
     pub fn split_pass(&mut self, at: usize) -> (WallGeom<'_>, WallPass<'_, H>, WallPass<'_, H>) {
-        let cut = self.prev.partition_point(|c| (c.particle as usize) < at);
-        let (prev_a, prev_b) = self.prev.split_at(cut);
-        self.contacts_b.clear();
+        if at != self.contacts_split {
+            // the last step was split elsewhere: re-cut its contacts (sorted by particle)
+            self.prev.append(&mut self.prev_b);
+            let cut = self.prev.partition_point(|c| (c.particle as usize) < at);
+            self.prev_b.extend_from_slice(&self.prev[cut..]);
+            self.prev.truncate(cut);
+            self.contacts_split = at;
+        }
+        let (prev_a, prev_b) = (&self.prev[..], &self.prev_b[..]);
         let geom = WallGeom {
             meshes: &self.meshes,
             mesh_active: &self.mesh_active,
@@ -338,13 +371,6 @@ impl<H: Copy + Default> WallSet<H> {
             hits: &mut self.hits_b,
         };
         (geom, a, b)
-    }
-
-    /// Joins the second thread's contacts after the first's: the list stays sorted by particle,
-    /// exactly as a one-thread pass leaves it.
-    pub fn end_split(&mut self) {
-        self.contacts.extend_from_slice(&self.contacts_b);
-        self.contacts_b.clear();
     }
 }
 

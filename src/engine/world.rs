@@ -633,7 +633,6 @@ impl<M: ContactLaw> World<M> {
                     p.force[m + s] += std::mem::take(&mut self.spill_force[s]);
                     p.torque[m + s] += std::mem::take(&mut self.spill_torque[s]);
                 }
-                self.walls.end_split();
             }
         }
         // bonds issue: bond forces, then clump bodies gather their members' forces
@@ -760,7 +759,7 @@ impl<M: ContactLaw> World<M> {
             }
         }
         // wall overlaps as measured in the last force pass
-        for c in &self.walls.contacts {
+        for c in self.walls.contacts() {
             let i = c.particle as usize;
             let pp = self.props.wall(p.material[i] as usize);
             e.elastic += normal.elastic_energy(pp, c.overlap, p.radius[i]);
@@ -783,7 +782,7 @@ impl<M: ContactLaw> World<M> {
                 }
             }
         }
-        for c in &self.walls.contacts {
+        for c in self.walls.contacts() {
             let i = c.particle as usize;
             let frac = c.overlap / p.radius[i];
             if frac > best.0 {
