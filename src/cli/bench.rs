@@ -75,6 +75,9 @@ struct NativeTimes {
     against_scalar: Option<(Throughput, Throughput)>,
     /// Peak resident memory over the timed runs (bytes).
     peak_rss: Option<f64>,
+    /// Two threads: the mean empty fork–join time before the settle and after the discharge
+    /// (ns), which tells how far apart the two CPUs are.
+    round_trip_ns: Option<(f64, f64)>,
     packed: Vec<Sphere>,
 }
 
@@ -147,6 +150,8 @@ struct Row {
     /// Peer rows: the steps the settle and the discharge were timed over (more than `--steps`
     /// where the start-up outweighed the timed part, see [`peer`]).
     peer_steps: Option<(u64, u64)>,
+    /// Native two-thread rows: the empty fork–join before and after the timed runs (ns).
+    round_trip_ns: Option<(f64, f64)>,
 }
 
 /// Peak resident memory of this process (bytes), from /proc/self/status.
@@ -241,8 +246,13 @@ impl WithLaw for NativeJob<'_> {
         };
         // CPU time of this thread: not inflated by other jobs on the machine (but it
         // leaves out a worker thread: two threads are judged on wall time)
-        let timed = |open: bool| -> Result<(f64, f64)> {
+        // two threads: the empty join's time before the first timed run and after the last
+        let mut round_trip = [None; 2];
+        let mut timed = |open: bool| -> Result<(f64, f64)> {
             let mut w = make(open)?;
+            if !open {
+                round_trip[0] = w.team_round_trip_ns(ROUND_TRIPS);
+            }
             let t0 = thread_cpu_time();
             let wall0 = Instant::now();
             let mut ps = 0.0;
@@ -251,12 +261,17 @@ impl WithLaw for NativeJob<'_> {
                 ps += w.particles.len() as f64;
             }
             let wall = wall0.elapsed().as_secs_f64().max(1e-9);
-            Ok((ps / (thread_cpu_time() - t0).max(1e-9), ps / wall))
+            let cpu = (thread_cpu_time() - t0).max(1e-9);
+            if open {
+                round_trip[1] = w.team_round_trip_ns(ROUND_TRIPS);
+            }
+            Ok((ps / cpu, ps / wall))
         };
         reset_peak_rss();
         let (settle, settle_wall) = timed(false)?;
         let (discharge, discharge_wall) = timed(true)?;
         let rss = peak_rss();
+        let round_trip_ns = round_trip[0].zip(round_trip[1]);
         // two worlds from the same packing, `a` with this kernel and the full step, `b` with
         // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
         // in alternating chunks so that both see the same machine load: CPU throughputs of
@@ -318,10 +333,14 @@ impl WithLaw for NativeJob<'_> {
             compiled_out,
             against_scalar,
             peak_rss: rss,
+            round_trip_ns,
             packed,
         })
     }
 }
+
+/// Empty joins timed for the two-thread rows' round trip (some milliseconds).
+const ROUND_TRIPS: u32 = 20_000;
 
 /// Steps `w` `k` times (without the optional effect stages if `strip`), adding its
 /// particle-steps to `ps` and the CPU time of this thread to `cpu` (s).
@@ -533,6 +552,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     native: Some((threads, kernel)),
                     peer: None,
                     peer_steps: None,
+                    round_trip_ns: nt.round_trip_ns,
                 });
                 if let Some((full, bare)) = nt.compiled_out {
                     rows.push(Row {
@@ -550,6 +570,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         native: None,
                         peer: None,
                         peer_steps: None,
+                        round_trip_ns: None,
                     });
                 }
                 packed = Some(nt.packed);
@@ -579,6 +600,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     native: None,
                     peer: Some((e, r)),
                     peer_steps: Some((settle.steps, discharge.steps)),
+                    round_trip_ns: None,
                 });
             }
         }
@@ -686,8 +708,25 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
         );
     }
     longer_peer_runs(&mut s, a.steps, rows);
+    round_trips(&mut s, rows);
     scaling(&mut s, rows);
     s
+}
+
+/// A note under the table with each two-thread row's empty fork–join time: a two-thread
+/// figure is only as good as the path between the two CPUs it ran on (on a virtual machine the
+/// host may move them apart and back between runs).
+fn round_trips(s: &mut String, rows: &[Row]) {
+    for r in rows {
+        if let Some((before, after)) = r.round_trip_ns {
+            let _ = writeln!(
+                s,
+                "\n{} at N = {}: an empty fork–join of the two threads took {before:.0} ns before \
+                 the timed runs and {after:.0} ns after them (mean of {ROUND_TRIPS}).",
+                r.engine, r.n
+            );
+        }
+    }
 }
 
 /// A note under the table for each peer row timed over more than `steps` steps.

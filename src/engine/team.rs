@@ -132,6 +132,17 @@ impl Team {
             std::panic::resume_unwind(p);
         }
     }
+
+    /// Mean wall time of `rounds` empty joins (ns): the cost of handing work to the worker and
+    /// seeing it done, two trips of a cache line between the two cores. It depends on where
+    /// the two (virtual) CPUs sit: the benchmark prints it beside the two-thread figures.
+    pub fn round_trip_ns(&self, rounds: u32) -> f64 {
+        let t0 = Instant::now();
+        for _ in 0..rounds {
+            self.join(|| {}, || {});
+        }
+        t0.elapsed().as_secs_f64() * 1e9 / f64::from(rounds.max(1))
+    }
 }
 
 fn worker_loop(sh: &Shared) {

@@ -718,6 +718,12 @@ impl<M: ContactLaw> World<M> {
         self.team.as_ref().map(|_| self.split)
     }
 
+    /// Mean time of an empty fork–join of the two threads (ns, see [`Team::round_trip_ns`]);
+    /// `None` on one thread.
+    pub fn team_round_trip_ns(&self, rounds: u32) -> Option<f64> {
+        self.team.as_ref().map(|t| t.round_trip_ns(rounds))
+    }
+
     /// Threads the force pass runs on.
     pub fn threads(&self) -> usize {
         if self.team.is_some() {
