@@ -126,6 +126,54 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
+    // equal spheres: a code path of their own, with the radius, the mass and the scalar code's
+    // quotients of equal inputs taken once per pass (as one path with a run-time choice, the
+    // compiler took both sides' quotients for every vector: four divisions more)
+    match inp.uniform {
+        Some((r, m)) => {
+            let eq = EqualSpheres {
+                r: _mm256_set1_pd(r),
+                m: _mm256_set1_pd(m),
+                r_eff: _mm256_set1_pd(r * r / (r + r)),
+                m_eff: _mm256_set1_pd(m * m / (m + m)),
+            };
+            pairs::<KEEP_ATTRACTIVE, SPILL, true>(props, inp, &eq, row, nbr, owner, hist, out)
+        }
+        None => {
+            let zero = _mm256_setzero_pd();
+            let eq = EqualSpheres {
+                r: zero,
+                m: zero,
+                r_eff: zero,
+                m_eff: zero,
+            };
+            pairs::<KEEP_ATTRACTIVE, SPILL, false>(props, inp, &eq, row, nbr, owner, hist, out)
+        }
+    }
+}
+
+/// The radius (m), mass (kg), effective radius r r / (r + r) and effective mass m m / (m + m)
+/// of equal spheres, in every lane.
+struct EqualSpheres {
+    r: __m256d,
+    m: __m256d,
+    r_eff: __m256d,
+    m_eff: __m256d,
+}
+
+/// [`hertz_history_pairs`], for equal spheres (`EQUAL`, whose values `eq` holds) or not.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx2")]
+unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    eq: &EqualSpheres,
+    row: &[u32],
+    nbr: &[u32],
+    owner: &[u32],
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+) {
     let lo = out.lo;
     let hi = lo + out.force.len();
     let hist_base = row[lo] as usize;
@@ -136,7 +184,10 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         k: [0; QUEUE_CAP],
         d: [[0.0; QUEUE_CAP]; 3],
     };
-    let single = LawConsts::of(props.pair(0, 0));
+    // one material: the law's constants in every lane, once per pass
+    let single = LawConsts::of(props.pair(0, 0))
+        .in_law_order()
+        .map(|x| _mm256_set1_pd(x));
     let pos = inp.pos.as_ptr() as *const f64;
     // which touch: the scalar test `dist2 >= rs^2` negated, NaN counting as touching as there
     let (first, last) = (row[lo] as usize, row[hi] as usize);
@@ -154,12 +205,13 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         let ja = [lane(nbr, 0), lane(nbr, 1), lane(nbr, 2), lane(nbr, 3)];
         let xi = load3(&ia, pos);
         let xj = load3(&ja, pos);
-        let (ri, rj) = match inp.uniform {
-            Some((r, _)) => (_mm256_set1_pd(r), _mm256_set1_pd(r)),
-            None => (
+        let (ri, rj) = if EQUAL {
+            (eq.r, eq.r)
+        } else {
+            (
                 gather(&ia, inp.radius.as_ptr()),
                 gather(&ja, inp.radius.as_ptr()),
-            ),
+            )
         };
         let d = sub3(&xi, &xj);
         let rs = add(ri, rj);
@@ -204,12 +256,12 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         }
         q.len += touch.count_ones() as usize;
         if q.len >= QUEUE {
-            evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+            evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
             q.len = 0;
         }
         k += LANES;
     }
-    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+    evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
 }
 
 /// Forces, torques and new histories of one vector of contacts.
@@ -219,10 +271,12 @@ struct Lanes {
     tj: [[f64; LANES]; 3],
 }
 
+#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
-unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     q: &Queue,
-    single: &LawConsts,
+    single: &[__m256d; 6],
+    eq: &EqualSpheres,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
@@ -240,10 +294,20 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
-        contact_lanes::<KEEP_ATTRACTIVE>(q, c, m, single, props, inp, hist, &mut a);
+        contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist, &mut a);
         let m2 = (q.len - c - m).min(LANES);
         if m2 > 0 {
-            contact_lanes::<KEEP_ATTRACTIVE>(q, c + LANES, m2, single, props, inp, hist, &mut b);
+            contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(
+                q,
+                c + LANES,
+                m2,
+                single,
+                eq,
+                props,
+                inp,
+                hist,
+                &mut b,
+            );
         }
         add_lanes::<SPILL>(q, c, m, &a, out, hi);
         add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
@@ -418,32 +482,35 @@ fn blend3(a: &[__m256d; 3], b: &[__m256d; 3], take_b: __m256d) -> [__m256d; 3] {
 #[allow(clippy::too_many_arguments)]
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
+unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     q: &Queue,
     c: usize,
     m: usize,
-    single: &LawConsts,
+    single: &[__m256d; 6],
+    eq: &EqualSpheres,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
     lanes: &mut Lanes,
 ) {
+    // lanes from m on take the queue's later slots: earlier entries or the initial zeros, valid
+    // indices whose results are dropped
     let four = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] {
-        [0, 1, 2, 3].map(|l| a[c + if l < m { l } else { 0 }])
+        let mut v = [0; LANES];
+        v.copy_from_slice(&a[c..c + LANES]);
+        v
     };
     let (ia, ja, ka) = (four(&q.i), four(&q.j), four(&q.k));
 
-    let (ri, rj, mi, mj) = match inp.uniform {
-        Some((r, m)) => {
-            let (r, m) = (_mm256_set1_pd(r), _mm256_set1_pd(m));
-            (r, r, m, m)
-        }
-        None => (
+    let (ri, rj, mi, mj) = if EQUAL {
+        (eq.r, eq.r, eq.m, eq.m)
+    } else {
+        (
             gather(&ia, inp.radius.as_ptr()),
             gather(&ja, inp.radius.as_ptr()),
             gather(&ia, inp.mass.as_ptr()),
             gather(&ja, inp.mass.as_ptr()),
-        ),
+        )
     };
 
     // kinematics (force_pass::run_pass); d = x_i - x_j as the scan computed it (lanes past m
@@ -458,13 +525,10 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let delta = sub(rs, dist);
     let inv_dist = div(_mm256_set1_pd(1.0), dist);
     let n = scale3(&d, inv_dist);
-    // equal spheres: the scalar code's quotients of equal inputs, taken once
-    let (r_eff, m_eff) = match inp.uniform {
-        Some((r, m)) => (
-            _mm256_set1_pd(r * r / (r + r)),
-            _mm256_set1_pd(m * m / (m + m)),
-        ),
-        None => (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj))),
+    let (r_eff, m_eff) = if EQUAL {
+        (eq.r_eff, eq.m_eff)
+    } else {
+        (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj)))
     };
     let (vel, omega) = (
         inp.vel.as_ptr() as *const f64,
@@ -481,7 +545,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
 
     // pair constants
     let k = if props.n_materials() == 1 {
-        single.in_law_order().map(|x| _mm256_set1_pd(x))
+        *single
     } else {
         // offsets of the lanes' PairProps in the table viewed as f64
         let stride_row = (props.n_materials() + 1) * PROPS_STRIDE;
