@@ -194,67 +194,31 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     let mut k = first;
     while k < last {
         let m = (last - k).min(LANES);
-        // the lanes past the range's end repeat the last entry (valid indices) and are dropped
-        let lane = |a: &[u32], l: usize| a[k + l.min(m - 1)] as i32;
-        let ia = [
-            lane(owner, 0),
-            lane(owner, 1),
-            lane(owner, 2),
-            lane(owner, 3),
-        ];
-        let ja = [lane(nbr, 0), lane(nbr, 1), lane(nbr, 2), lane(nbr, 3)];
-        let xi = load3(&ia, pos);
-        let xj = load3(&ja, pos);
-        let (ri, rj) = if EQUAL {
-            (eq.r, eq.r)
+        if m == LANES {
+            // whole vectors: four consecutive entries, loaded as they are
+            let four = |a: &[u32]| -> [i32; LANES] {
+                let s = &a[k..k + LANES];
+                [s[0] as i32, s[1] as i32, s[2] as i32, s[3] as i32]
+            };
+            scan_vector::<EQUAL>(
+                &mut q,
+                inp,
+                eq,
+                pos,
+                hist,
+                k - hist_base,
+                LANES,
+                four(owner),
+                four(nbr),
+            );
         } else {
-            (
-                gather(&ia, inp.radius.as_ptr()),
-                gather(&ja, inp.radius.as_ptr()),
-            )
-        };
-        let d = sub3(&xi, &xj);
-        let rs = add(ri, rj);
-        let in_range = (1u32 << m) - 1;
-        let touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs)))
-            as u32
-            & in_range;
-        // not touching: a new contact starts without history (LIGGGHTS)
-        let apart = in_range & !touch;
-        if apart != 0 {
-            let h = hist.add(3 * (k - hist_base));
-            if m == LANES {
-                // the four entries' histories are contiguous: 3 vectors, their bits cleared
-                // (+0.0) where an entry is apart, and stored whole (a masked store, which
-                // a blend with zero is compiled to, is slow on AMD cores: 25% of the scan)
-                let masks = &SPREAD3[apart as usize];
-                for (v, mask) in masks.iter().enumerate() {
-                    let p = h.add(LANES * v);
-                    let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
-                    let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
-                    _mm256_storeu_pd(p, kept);
-                }
-            } else {
-                for l in (0..m).filter(|l| apart & (1 << l) != 0) {
-                    core::ptr::write_bytes(h.add(3 * l), 0, 3);
-                }
-            }
+            // the lanes past the range's end repeat the last entry (valid indices) and are
+            // dropped
+            let lane = |a: &[u32], l: usize| a[k + l.min(m - 1)] as i32;
+            let ia = [0, 1, 2, 3].map(|l| lane(owner, l));
+            let ja = [0, 1, 2, 3].map(|l| lane(nbr, l));
+            scan_vector::<EQUAL>(&mut q, inp, eq, pos, hist, k - hist_base, m, ia, ja);
         }
-        // compressed in registers, stored whole (the queue has room)
-        let n = q.len;
-        let perm32 = _mm256_loadu_si256(COMPRESS32[touch as usize].as_ptr() as *const __m256i);
-        let perm64 = _mm256_loadu_si256(COMPRESS64[touch as usize].as_ptr() as *const __m256i);
-        let kv = [0, 1, 2, 3].map(|l| (k - hist_base + l) as i32);
-        for (src, dst) in [(&ia, &mut q.i), (&ja, &mut q.j), (&kv, &mut q.k)] {
-            let v = _mm256_castsi128_si256(_mm_loadu_si128(src.as_ptr() as *const __m128i));
-            let c = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(v, perm32));
-            _mm_storeu_si128(dst.as_mut_ptr().add(n) as *mut __m128i, c);
-        }
-        for (a, da) in d.iter().enumerate() {
-            let c = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(*da), perm64);
-            _mm256_storeu_pd(q.d[a].as_mut_ptr().add(n), _mm256_castsi256_pd(c));
-        }
-        q.len += touch.count_ones() as usize;
         if q.len >= QUEUE {
             evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
             q.len = 0;
@@ -262,6 +226,78 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
         k += LANES;
     }
     evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
+}
+
+/// One vector of list entries of the scan: list entries `k_rel..k_rel + m` from the pass's
+/// first (`ia`, `ja` their particles; lanes from `m` on repeat a valid entry and are dropped).
+/// The touching ones join the queue; the others' histories are cleared.
+///
+/// # Safety
+/// The CPU must support AVX2; as [`hertz_history_pairs`] for the indices and `hist`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn scan_vector<const EQUAL: bool>(
+    q: &mut Queue,
+    inp: &PassInput<'_>,
+    eq: &EqualSpheres,
+    pos: *const f64,
+    hist: *mut f64,
+    k_rel: usize,
+    m: usize,
+    ia: [i32; LANES],
+    ja: [i32; LANES],
+) {
+    let xi = load3(&ia, pos);
+    let xj = load3(&ja, pos);
+    let (ri, rj) = if EQUAL {
+        (eq.r, eq.r)
+    } else {
+        (
+            gather(&ia, inp.radius.as_ptr()),
+            gather(&ja, inp.radius.as_ptr()),
+        )
+    };
+    let d = sub3(&xi, &xj);
+    let rs = add(ri, rj);
+    let in_range = (1u32 << m) - 1;
+    let touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs))) as u32
+        & in_range;
+    // not touching: a new contact starts without history (LIGGGHTS)
+    let apart = in_range & !touch;
+    if apart != 0 {
+        let h = hist.add(3 * k_rel);
+        if m == LANES {
+            // the four entries' histories are contiguous: 3 vectors, their bits cleared
+            // (+0.0) where an entry is apart, and stored whole (a masked store, which
+            // a blend with zero is compiled to, is slow on AMD cores: 25% of the scan)
+            let masks = &SPREAD3[apart as usize];
+            for (v, mask) in masks.iter().enumerate() {
+                let p = h.add(LANES * v);
+                let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
+                let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
+                _mm256_storeu_pd(p, kept);
+            }
+        } else {
+            for l in (0..m).filter(|l| apart & (1 << l) != 0) {
+                core::ptr::write_bytes(h.add(3 * l), 0, 3);
+            }
+        }
+    }
+    // compressed in registers, stored whole (the queue has room)
+    let n = q.len;
+    let perm32 = _mm256_loadu_si256(COMPRESS32[touch as usize].as_ptr() as *const __m256i);
+    let perm64 = _mm256_loadu_si256(COMPRESS64[touch as usize].as_ptr() as *const __m256i);
+    let kv = [0, 1, 2, 3].map(|l| (k_rel + l) as i32);
+    for (src, dst) in [(&ia, &mut q.i), (&ja, &mut q.j), (&kv, &mut q.k)] {
+        let v = _mm256_castsi128_si256(_mm_loadu_si128(src.as_ptr() as *const __m128i));
+        let c = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(v, perm32));
+        _mm_storeu_si128(dst.as_mut_ptr().add(n) as *mut __m128i, c);
+    }
+    for (a, da) in d.iter().enumerate() {
+        let c = _mm256_permutevar8x32_epi32(_mm256_castpd_si256(*da), perm64);
+        _mm256_storeu_pd(q.d[a].as_mut_ptr().add(n), _mm256_castsi256_pd(c));
+    }
+    q.len += touch.count_ones() as usize;
 }
 
 /// Forces, torques and new histories of one vector of contacts.
