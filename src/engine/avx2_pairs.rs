@@ -264,23 +264,22 @@ unsafe fn scan_vector<const EQUAL: bool>(
         & in_range;
     // not touching: a new contact starts without history (LIGGGHTS)
     let apart = in_range & !touch;
-    if apart != 0 {
-        let h = hist.add(3 * k_rel);
-        if m == LANES {
-            // the four entries' histories are contiguous: 3 vectors, their bits cleared
-            // (+0.0) where an entry is apart, and stored whole (a masked store, which
-            // a blend with zero is compiled to, is slow on AMD cores: 25% of the scan)
-            let masks = &SPREAD3[apart as usize];
-            for (v, mask) in masks.iter().enumerate() {
-                let p = h.add(LANES * v);
-                let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
-                let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
-                _mm256_storeu_pd(p, kept);
-            }
-        } else {
-            for l in (0..m).filter(|l| apart & (1 << l) != 0) {
-                core::ptr::write_bytes(h.add(3 * l), 0, 3);
-            }
+    let h = hist.add(3 * k_rel);
+    if m == LANES {
+        // the four entries' histories are contiguous: 3 vectors, their bits cleared (+0.0)
+        // where an entry is apart, and stored whole (a masked store, which a blend with zero
+        // is compiled to, is slow on AMD cores: 25% of the scan); also when all four touch
+        // (nothing cleared), as a branch on it was mispredicted often enough to cost more
+        let masks = &SPREAD3[apart as usize];
+        for (v, mask) in masks.iter().enumerate() {
+            let p = h.add(LANES * v);
+            let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
+            let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
+            _mm256_storeu_pd(p, kept);
+        }
+    } else {
+        for l in (0..m).filter(|l| apart & (1 << l) != 0) {
+            core::ptr::write_bytes(h.add(3 * l), 0, 3);
         }
     }
     // compressed in registers, stored whole (the queue has room)
