@@ -510,10 +510,9 @@ fn blend3(a: &[__m256d; 3], b: &[__m256d; 3], take_b: __m256d) -> [__m256d; 3] {
     ]
 }
 
-/// One vector of queued contacts `c..c + m` (lanes from `m` on repeat lane 0's particles and
-/// are dropped): the scalar kinematics of `run_pass`, then
-/// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
-/// operation.
+/// One vector of queued contacts `c..c + m` (lanes from `m` on are computed and dropped): the
+/// scalar kinematics of `run_pass`, then [`crate::laws::ContactLaw::contact`] with
+/// `HertzMindlin` and `TotalHistory`, operation for operation.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 #[target_feature(enable = "avx2")]
