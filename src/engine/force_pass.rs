@@ -121,9 +121,12 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     let lo = out.lo;
     let hi = lo + out.force.len();
     let dt = inp.dt;
-    for (k, i) in (lo..hi).enumerate() {
-        out.force[k] = inp.gravity * inp.mass[i];
-        out.torque[k] = DVec3::ZERO;
+    // zipped slices: indexed through `out`, each store reloaded the slices' pointers and
+    // lengths (the compiler could not tell the stores from them)
+    let body = out.force.iter_mut().zip(out.torque.iter_mut());
+    for ((f, t), &m) in body.zip(&inp.mass[lo..hi]) {
+        *f = inp.gravity * m;
+        *t = DVec3::ZERO;
     }
     // particle–particle
     let vector = (inp.vector || inp.avx2) && vector_pairs::<M, SPILL>(props, inp, &mut rows, out);
