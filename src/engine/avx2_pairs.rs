@@ -126,11 +126,12 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
-    // equal spheres: a code path of their own, with the radius, the mass and the scalar code's
-    // quotients of equal inputs taken once per pass (as one path with a run-time choice, the
-    // compiler took both sides' quotients for every vector: four divisions more)
+    // equal spheres of one material: a code path of their own, with the radius, the mass and
+    // the scalar code's quotients of equal inputs taken once per pass (as one path with a
+    // run-time choice, the compiler took both sides' quotients for every vector: four
+    // divisions more), and the law's constants read as they were broadcast
     match inp.uniform {
-        Some((r, m)) => {
+        Some((r, m)) if props.n_materials() == 1 => {
             let eq = EqualSpheres {
                 r: _mm256_set1_pd(r),
                 m: _mm256_set1_pd(m),
@@ -139,7 +140,7 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
             };
             pairs::<KEEP_ATTRACTIVE, SPILL, true>(props, inp, &eq, row, nbr, owner, hist, out)
         }
-        None => {
+        _ => {
             let zero = _mm256_setzero_pd();
             let eq = EqualSpheres {
                 r: zero,
@@ -153,7 +154,7 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
 }
 
 /// The radius (m), mass (kg), effective radius r r / (r + r) and effective mass m m / (m + m)
-/// of equal spheres, in every lane.
+/// of equal spheres (of one material), in every lane.
 struct EqualSpheres {
     r: __m256d,
     m: __m256d,
@@ -161,7 +162,8 @@ struct EqualSpheres {
     m_eff: __m256d,
 }
 
-/// [`hertz_history_pairs`], for equal spheres (`EQUAL`, whose values `eq` holds) or not.
+/// [`hertz_history_pairs`], for equal spheres of one material (`EQUAL`, whose values `eq`
+/// holds) or any others.
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
 unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
@@ -578,7 +580,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     let wj = load3(&ja, omega);
 
     // pair constants
-    let k = if props.n_materials() == 1 {
+    let k = if EQUAL || props.n_materials() == 1 {
         *single
     } else {
         // offsets of the lanes' PairProps in the table viewed as f64
