@@ -326,6 +326,10 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
         tj: [[0.0; LANES]; 3],
     };
     let (mut a, mut b) = (new_lanes(), new_lanes());
+    assert!(
+        sums_in_range::<SPILL>(q, out, hi),
+        "a queued pair outside the pass's particles and spill"
+    );
     // two vectors per round: their square-root and division chains are independent, so the
     // core overlaps them; the forces are still added in queue order
     let mut c = 0;
@@ -346,16 +350,36 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
                 &mut b,
             );
         }
+        // SAFETY: checked above for the whole queue
         add_lanes::<SPILL>(q, c, m, &a, out, hi);
         add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
         c += 2 * LANES;
     }
 }
 
+/// Whether every queued i is a particle of the pass (`out.lo..hi`) and every j one of the pass
+/// or, with `SPILL`, of the spill beyond it: checked once per queue (a branch-free pass the
+/// compiler vectorises) instead of twice per contact in [`add_lanes`].
+fn sums_in_range<const SPILL: bool>(q: &Queue, out: &PassOutput<'_>, hi: usize) -> bool {
+    let lo = out.lo;
+    let n = out.force.len().min(out.torque.len());
+    let spill = out.spill_force.len().min(out.spill_torque.len());
+    let in_pass = |p: i32| (p as usize).wrapping_sub(lo) < n;
+    let in_spill = |p: i32| SPILL && (p as usize).wrapping_sub(hi) < spill;
+    let (i, j) = (&q.i[..q.len], &q.j[..q.len]);
+    hi == lo + n
+        && i.iter().fold(true, |ok, &p| ok & in_pass(p))
+        && j.iter()
+            .fold(true, |ok, &p| ok & (in_pass(p) | in_spill(p)))
+}
+
 /// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
 /// particles, in queue order.
+///
+/// # Safety
+/// [`sums_in_range`] must hold for `q`, `out` and `hi`.
 #[inline]
-fn add_lanes<const SPILL: bool>(
+unsafe fn add_lanes<const SPILL: bool>(
     q: &Queue,
     c: usize,
     m: usize,
@@ -370,16 +394,16 @@ fn add_lanes<const SPILL: bool>(
         let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
         let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
         let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
-        out.force[i - lo] += f;
-        out.torque[i - lo] += ti;
+        *out.force.get_unchecked_mut(i - lo) += f;
+        *out.torque.get_unchecked_mut(i - lo) += ti;
         if SPILL && j >= hi {
             let s = j - hi;
-            out.spill_force[s] -= f;
-            out.spill_torque[s] += tj;
+            *out.spill_force.get_unchecked_mut(s) -= f;
+            *out.spill_torque.get_unchecked_mut(s) += tj;
             out.spill_used = out.spill_used.max(s + 1);
         } else {
-            out.force[j - lo] -= f;
-            out.torque[j - lo] += tj;
+            *out.force.get_unchecked_mut(j - lo) -= f;
+            *out.torque.get_unchecked_mut(j - lo) += tj;
         }
     }
 }
