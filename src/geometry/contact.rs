@@ -104,7 +104,7 @@ impl FacePlane {
     /// The contact of a sphere whose centre projects inside the face: with the signed distance
     /// s = n . c - offset (m), `Some((normal, overlap))` if |s| < radius (strict), the normal
     /// sign(s) n from the wall to the centre (n if |s| <= 1e-12 radius), overlap radius - |s|.
-    #[inline]
+    #[inline(always)]
     pub fn contact(&self, center: DVec3, radius: f64) -> Option<(DVec3, f64)> {
         let s = self.normal.dot(center) - self.offset;
         let d = s.abs();
