@@ -89,24 +89,6 @@ const fn compress_table(wide: bool) -> [[i32; 8]; 16] {
     t
 }
 
-/// For each 4-bit mask of entries, all-ones in the f64 of the three vectors holding the four
-/// entries' histories (3 f64 each, contiguous) that belong to a masked entry.
-const SPREAD3: [[[i64; 4]; 3]; 16] = {
-    let mut t = [[[0i64; 4]; 3]; 16];
-    let mut m = 0;
-    while m < 16 {
-        let mut e = 0;
-        while e < 12 {
-            if m & (1 << (e / 3)) != 0 {
-                t[m][e / 4][e % 4] = -1;
-            }
-            e += 1;
-        }
-        m += 1;
-    }
-    t
-};
-
 /// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
 /// loop of [`super::force_pass::run_pass`] computes them. `owner[k]` is the row of entry `k`;
 /// `hist` points at the history of list entry `row[lo]`, three f64 (the tangential
@@ -262,24 +244,28 @@ unsafe fn scan_vector<const EQUAL: bool>(
     let d = sub3(&xi, &xj);
     let rs = add(ri, rj);
     let in_range = (1u32 << m) - 1;
-    let touch = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs))) as u32
-        & in_range;
+    let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs));
+    let touch = _mm256_movemask_pd(touching) as u32 & in_range;
     // not touching: a new contact starts without history (LIGGGHTS)
-    let apart = in_range & !touch;
     let h = hist.add(3 * k_rel);
     if m == LANES {
-        // the four entries' histories are contiguous: 3 vectors, their bits cleared (+0.0)
-        // where an entry is apart, and stored whole (a masked store, which a blend with zero
-        // is compiled to, is slow on AMD cores: 25% of the scan); also when all four touch
-        // (nothing cleared), as a branch on it was mispredicted often enough to cost more
-        let masks = &SPREAD3[apart as usize];
-        for (v, mask) in masks.iter().enumerate() {
+        // the four entries' histories are contiguous: 3 vectors, each f64 kept where its entry
+        // touches (the lane masks spread by permutations: x y z of entry 0, then of 1, ...) and
+        // +0.0 elsewhere, stored whole (a masked store, which a blend with zero is compiled to,
+        // is slow on AMD cores: 25% of the scan); also when all four touch, as a branch on it
+        // was mispredicted often enough to cost more, and without a table lookup by the
+        // movemask, which lengthened each vector's chain of dependent instructions
+        let keep = [
+            _mm256_permute4x64_pd::<0b01_00_00_00>(touching), // e0 e0 e0 e1
+            _mm256_permute4x64_pd::<0b10_10_01_01>(touching), // e1 e1 e2 e2
+            _mm256_permute4x64_pd::<0b11_11_11_10>(touching), // e2 e3 e3 e3
+        ];
+        for (v, keep) in keep.iter().enumerate() {
             let p = h.add(LANES * v);
-            let clear = _mm256_loadu_si256(mask.as_ptr() as *const __m256i);
-            let kept = _mm256_andnot_pd(_mm256_castsi256_pd(clear), _mm256_loadu_pd(p));
-            _mm256_storeu_pd(p, kept);
+            _mm256_storeu_pd(p, _mm256_and_pd(*keep, _mm256_loadu_pd(p)));
         }
     } else {
+        let apart = in_range & !touch;
         for l in (0..m).filter(|l| apart & (1 << l) != 0) {
             core::ptr::write_bytes(h.add(3 * l), 0, 3);
         }
