@@ -156,7 +156,10 @@ fn bad_rank_counts_are_refused() {
 }
 
 /// A peer whose start-up (here a LIGGGHTS behind a 1 s sleep) outweighs the run of `--steps`
-/// steps is timed again over 4, 16, ... times the steps, and the table says so.
+/// steps is timed again over 4, 16, ... times the steps, and the table says so. The default
+/// 4000-sphere funnel: over the longest of these runs (0.5 s) it keeps most of its spheres,
+/// so each longer run has about four times the work (a 300-sphere funnel may empty, or jam,
+/// depending on round-off in the packing).
 #[test]
 fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     if !peer_available(Engine::Liggghts) {
@@ -173,7 +176,7 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     use std::os::unix::fs::PermissionsExt as _;
     std::fs::set_permissions(&slow, std::fs::Permissions::from_mode(0o755)).unwrap();
     let out = dir.path().join("bench.md");
-    let r = bench_cmd(&["--sizes", "300", "--steps", "3000", "--settle", "0.01"])
+    let r = bench_cmd(&["--sizes", "4000", "--steps", "200", "--settle", "0.01"])
         .args(["--kernels", "scalar", "--peers", "liggghts", "--out"])
         .arg(&out)
         .env("FRESHDEM_LIGGGHTS", &slow)
@@ -183,19 +186,23 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     let table = std::fs::read_to_string(&out).unwrap();
     let note = table
         .lines()
-        .find(|l| l.starts_with("liggghts at N = 300: its start-up outweighed"))
+        .find(|l| l.starts_with("liggghts at N = 4000: its start-up outweighed"))
         .unwrap_or_else(|| panic!("no note on the longer runs in\n{table}"));
     let steps: Vec<u64> = note
         .split_whitespace()
         .filter_map(|w| w.trim_matches(|c: char| !c.is_ascii_digit()).parse().ok())
         .collect();
-    // N, --steps, then the settle's and the discharge's steps: 3000 times 4, 16 or 64 (3000
-    // steps of 300 spheres take LIGGGHTS well under the 1 s start-up; the longest run's
-    // timed part, seconds long, stands clear of the start-up's scatter on a loaded machine)
-    assert_eq!(steps[..2], [300, 3000], "{note}");
+    // N, --steps, then the settle's and the discharge's steps: 200 times 4, 16 or 64 (200
+    // steps of 4000 spheres take LIGGGHTS about 0.3 s, well under the 1.4-1.9 s start-up; 3200
+    // steps about 4 s, clear of the start-up's scatter on a loaded machine)
+    assert_eq!(steps[..2], [4000, 200], "{note}");
     for s in &steps[2..] {
-        assert!([12_000, 48_000, 192_000].contains(s), "{note}");
+        assert!([800, 3200, 12_800].contains(s), "{note}");
     }
+    assert!(
+        !table.contains("timed part stayed shorter than the start-up"),
+        "the longer runs outgrew the start-up:\n{table}"
+    );
     let serial = row(&table, "liggghts");
     for c in [5, 6, 9, 10] {
         positive(serial[c]);

@@ -147,9 +147,9 @@ struct Row {
     native: Option<(usize, PairKernel)>,
     /// Peer rows: engine and MPI ranks.
     peer: Option<(Engine, usize)>,
-    /// Peer rows: the steps the settle and the discharge were timed over (more than `--steps`
-    /// where the start-up outweighed the timed part, see [`peer`]).
-    peer_steps: Option<(u64, u64)>,
+    /// Peer rows: the figures of the settle and of the discharge with the steps they were timed
+    /// over (more than `--steps` where the start-up outweighed the timed part, see [`peer`]).
+    peer_runs: Option<[PeerFigures; 2]>,
     /// Native two-thread rows: the empty fork–join before and after the timed runs (ns).
     round_trip_ns: Option<(f64, f64)>,
 }
@@ -375,24 +375,86 @@ struct PeerTiming {
     wall: f64,
 }
 
-/// A peer's figures: particle-steps per CPU second (all ranks) and per wall second, and the
-/// steps they were timed over.
-#[derive(Clone, Copy)]
+/// A peer's figures: particle-steps per CPU second (all ranks) and per wall second, the steps
+/// they were timed over, and why they are rough if they are.
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct PeerFigures {
     cpu: f64,
     wall: f64,
     steps: u64,
+    rough: Option<Rough>,
+}
+
+/// Why a peer's timed part stayed within the start-up's scatter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rough {
+    /// [`PEER_STEP_GROWTH`] times the steps gave only this factor of particle-steps.
+    Emptied(f64),
+    /// [`PEER_RETRIES`] longer runs did not outgrow it.
+    RetriesSpent,
 }
 
 /// How often a peer run whose start-up outweighs its timed part is repeated with
-/// [`PEER_STEP_GROWTH`] times the steps, before the figures are taken as they are.
+/// [`PEER_STEP_GROWTH`] times the steps, before the bench gives up.
 const PEER_RETRIES: u32 = 3;
 const PEER_STEP_GROWTH: u64 = 4;
+/// A run with [`PEER_STEP_GROWTH`] times the steps that gained less than this factor of
+/// particle-steps is taken as emptied: the discharge lost its particles, so more steps add
+/// little work and cannot outgrow the start-up.
+const PEER_DRAINED_GAIN: f64 = 2.0;
+
+/// What a peer run of more steps than the start-up run tells the bench.
+#[derive(Debug, PartialEq)]
+enum PeerVerdict {
+    /// Figures: clear of the start-up (the timed part, the run less the start-up, outweighs
+    /// the start-up in CPU and in wall time), or rough (see [`Rough`]).
+    Figures(PeerFigures),
+    /// The timed part is within the start-up's scatter: time more steps.
+    Longer,
+    /// No positive timed part is left after the start-up.
+    Unmeasurable,
+}
+
+/// The verdict on `full` (a run of `steps` steps, the `attempt`-th of them, 0 first), given the
+/// 20-step run `start` and the run before it (`previous`, `PEER_STEP_GROWTH` times fewer
+/// steps) if any.
+fn judge_peer_run(
+    start: &PeerTiming,
+    full: &PeerTiming,
+    previous: Option<&PeerTiming>,
+    steps: u64,
+    attempt: u32,
+) -> PeerVerdict {
+    let ps = full.particle_steps - start.particle_steps;
+    let (cpu, wall) = (full.cpu - start.cpu, full.wall - start.wall);
+    let figures = |rough| {
+        PeerVerdict::Figures(PeerFigures {
+            cpu: ps / cpu,
+            wall: ps / wall,
+            steps,
+            rough,
+        })
+    };
+    let positive = ps > 0.0 && cpu > 0.0 && wall > 0.0;
+    if positive && cpu >= start.cpu && wall >= start.wall {
+        return figures(None);
+    }
+    let emptied = previous
+        .map(|p| ps / (p.particle_steps - start.particle_steps).max(f64::MIN_POSITIVE))
+        .filter(|&gain| gain < PEER_DRAINED_GAIN);
+    match (emptied, attempt < PEER_RETRIES) {
+        (None, true) => PeerVerdict::Longer,
+        _ if !positive => PeerVerdict::Unmeasurable,
+        (Some(gain), _) => figures(Some(Rough::Emptied(gain))),
+        (None, false) => figures(Some(Rough::RetriesSpent)),
+    }
+}
 
 /// A peer's figures from `state`: the times of a run of `steps` steps minus those of a run of
 /// 20 steps (start-up, reading the packing and the mesh). The start-up of an MPI job varies by
 /// tenths of a second with the machine's load, so a difference smaller than the start-up itself
-/// is mostly that noise: then the run is repeated with more steps.
+/// is mostly that noise: then the run is repeated with more steps, unless the last such run
+/// found the funnel emptied (see [`judge_peer_run`]).
 fn peer(
     setup: &Setup,
     engine: Engine,
@@ -403,38 +465,41 @@ fn peer(
 ) -> Result<PeerFigures> {
     let start = peer_run(setup, engine, ranks, state, 20, gate_closed)?;
     let mut steps = steps;
+    let mut previous: Option<PeerTiming> = None;
     let mut attempt = 0;
     loop {
         let full = peer_run(setup, engine, ranks, state, steps, gate_closed)?;
-        let ps = full.particle_steps - start.particle_steps;
-        let (cpu, wall) = (full.cpu - start.cpu, full.wall - start.wall);
-        let measured = ps > 0.0 && cpu > 0.0 && wall > 0.0;
-        if measured && (attempt == PEER_RETRIES || (cpu >= start.cpu && wall >= start.wall)) {
-            return Ok(PeerFigures {
-                cpu: ps / cpu,
-                wall: ps / wall,
-                steps,
-            });
-        }
-        if attempt == PEER_RETRIES {
-            return Err(Error::Other(format!(
-                "bench: {engine} ({ranks} rank(s), {n} particles): the run of {steps} steps \
-                 took {:.3} s CPU / {:.3} s wall, the 20-step start-up run {:.3} s / {:.3} s; \
-                 no time is left to measure: expected more --steps",
-                full.cpu,
-                full.wall,
-                start.cpu,
-                start.wall,
-                n = state.len()
-            )));
-        }
-        eprintln!(
-            "[bench] {engine} ({ranks} rank(s)): {steps} steps took {:.3} s wall against a \
-             start-up of {:.3} s; timing {} steps instead",
+        let took = format!(
+            "{engine} ({ranks} rank(s), {} particles): {steps} steps took {:.3} s CPU / {:.3} s \
+             wall ({:.3e} particle-steps), the 20-step start-up run {:.3} s / {:.3} s",
+            state.len(),
+            full.cpu,
             full.wall,
-            start.wall,
-            steps * PEER_STEP_GROWTH
+            full.particle_steps,
+            start.cpu,
+            start.wall
         );
+        match judge_peer_run(&start, &full, previous.as_ref(), steps, attempt) {
+            PeerVerdict::Figures(f) => {
+                if f.rough.is_some() {
+                    eprintln!(
+                        "[bench] {took}; figures within the start-up's scatter, kept as rough"
+                    );
+                }
+                return Ok(f);
+            }
+            PeerVerdict::Longer => eprintln!(
+                "[bench] {took}; timing {} steps instead",
+                steps * PEER_STEP_GROWTH
+            ),
+            PeerVerdict::Unmeasurable => {
+                return Err(Error::Other(format!(
+                    "bench: {took}; no time is left to measure: expected more --steps or a \
+                     larger size (--sizes)"
+                )))
+            }
+        }
+        previous = Some(full);
         steps *= PEER_STEP_GROWTH;
         attempt += 1;
     }
@@ -551,7 +616,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
                     native: Some((threads, kernel)),
                     peer: None,
-                    peer_steps: None,
+                    peer_runs: None,
                     round_trip_ns: nt.round_trip_ns,
                 });
                 if let Some((full, bare)) = nt.compiled_out {
@@ -569,7 +634,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         peak_rss_per_particle: None,
                         native: None,
                         peer: None,
-                        peer_steps: None,
+                        peer_runs: None,
                         round_trip_ns: None,
                     });
                 }
@@ -599,7 +664,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peak_rss_per_particle: None,
                     native: None,
                     peer: Some((e, r)),
-                    peer_steps: Some((settle.steps, discharge.steps)),
+                    peer_runs: Some([settle, discharge]),
                     round_trip_ns: None,
                 });
             }
@@ -729,14 +794,34 @@ fn round_trips(s: &mut String, rows: &[Row]) {
     }
 }
 
-/// A note under the table for each peer row timed over more than `steps` steps.
+/// A note under the table for each peer row timed over more than `steps` steps, and for each
+/// of its figures whose timed part stayed within the start-up's scatter.
 fn longer_peer_runs(s: &mut String, steps: u64, rows: &[Row]) {
     for r in rows {
-        if let Some((settle, discharge)) = r.peer_steps.filter(|&p| p != (steps, steps)) {
+        let Some([settle, discharge]) = r.peer_runs else {
+            continue;
+        };
+        if (settle.steps, discharge.steps) != (steps, steps) {
             let _ = writeln!(
                 s,
                 "\n{} at N = {}: its start-up outweighed the timed part of {steps} steps, so it \
-                 was timed over {settle} steps settling and {discharge} discharging.",
+                 was timed over {} steps settling and {} discharging.",
+                r.engine, r.n, settle.steps, discharge.steps
+            );
+        }
+        for (phase, f) in [("settle", settle), ("discharge", discharge)] {
+            let why = match f.rough {
+                None => continue,
+                Some(Rough::Emptied(gain)) => format!(
+                    "{PEER_STEP_GROWTH} times the steps gave {gain:.2} times the particle-steps: \
+                     the funnel emptied"
+                ),
+                Some(Rough::RetriesSpent) => format!("after {PEER_RETRIES} longer runs"),
+            };
+            let _ = writeln!(
+                s,
+                "\n{} at N = {}: the {phase}'s timed part stayed shorter than the start-up ({why}); \
+                 its figures are within the start-up's scatter, rough.",
                 r.engine, r.n
             );
         }
@@ -793,5 +878,72 @@ fn ratio(num: Option<f64>, den: Option<f64>) -> String {
     match (num, den) {
         (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
         _ => "-".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(particle_steps: f64, cpu: f64, wall: f64) -> PeerTiming {
+        PeerTiming {
+            particle_steps,
+            cpu,
+            wall,
+        }
+    }
+
+    fn rough_of(v: PeerVerdict) -> Option<Rough> {
+        match v {
+            PeerVerdict::Figures(f) => f.rough,
+            v => panic!("{v:?}"),
+        }
+    }
+
+    #[test]
+    fn a_timed_part_longer_than_the_start_up_is_measured() {
+        let start = run(6e3, 0.13, 1.45);
+        let full = run(3.6e6 + 6e3, 1.33, 2.95);
+        let v = judge_peer_run(&start, &full, None, 12_000, 1);
+        let want = PeerFigures {
+            cpu: 3.6e6 / (1.33 - 0.13),
+            wall: 3.6e6 / (2.95 - 1.45),
+            steps: 12_000,
+            rough: None,
+        };
+        assert_eq!(v, PeerVerdict::Figures(want));
+    }
+
+    #[test]
+    fn a_timed_part_within_the_start_up_is_timed_longer_then_kept_as_rough() {
+        let start = run(6e3, 0.13, 1.9);
+        // CPU outweighs the start-up, wall does not (a sleeping start-up)
+        let full = run(9e5, 0.44, 2.0);
+        assert_eq!(
+            judge_peer_run(&start, &full, None, 3000, 0),
+            PeerVerdict::Longer
+        );
+        let longer = run(3.6e6, 1.4, 3.0);
+        assert_eq!(
+            judge_peer_run(&start, &longer, Some(&full), 12_000, 1),
+            PeerVerdict::Longer
+        );
+        let v = judge_peer_run(&start, &longer, Some(&full), 12_000, PEER_RETRIES);
+        assert_eq!(rough_of(v), Some(Rough::RetriesSpent));
+        // a timed part at or below zero gives no figures at all
+        let v = judge_peer_run(&start, &run(3.6e6, 1.4, 1.8), Some(&full), 12_000, 3);
+        assert_eq!(v, PeerVerdict::Unmeasurable);
+    }
+
+    #[test]
+    fn a_funnel_that_empties_is_not_timed_longer() {
+        // measured on 2026-12-22: 300 spheres of 2.5 mm empty the small funnel in about
+        // 0.2 s, so 4 times the steps gave the same particle-steps
+        let start = run(6e3, 0.130, 0.444);
+        let before = run(8.140e5, 0.364, 0.691);
+        let full = run(8.133e5, 0.362, 0.690);
+        let gain = (8.133e5 - 6e3) / (8.140e5 - 6e3);
+        let v = judge_peer_run(&start, &full, Some(&before), 20_000, 1);
+        assert_eq!(rough_of(v), Some(Rough::Emptied(gain)));
     }
 }
