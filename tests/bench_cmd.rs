@@ -47,13 +47,16 @@ fn table_has_native_liggghts_and_its_mpi_job() {
     }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bench.md");
+    // the small funnel refined to 4000 spheres: over 1000 steps (or 4 or 16 times that, if the
+    // start-up outweighs them) it keeps its spheres, where 300 spheres of 2.5 mm leave it
+    // within 0.2 s and leave a timed part within the start-up's scatter
     let r = bench(&[
         "--sizes",
-        "300",
+        "4000",
         "--steps",
-        "5000",
+        "1000",
         "--settle",
-        "0.02",
+        "0.01",
         "--kernels",
         "scalar",
         "--peers",
@@ -74,7 +77,7 @@ fn table_has_native_liggghts_and_its_mpi_job() {
     let serial = row(&table, "liggghts");
     let mpi = row(&table, "liggghts (2 MPI ranks)");
     for r in [&native, &serial, &mpi] {
-        assert_eq!(r[1], "300");
+        assert_eq!(r[1], "4000");
         for c in [5, 6, 9, 10] {
             positive(r[c]);
         }
