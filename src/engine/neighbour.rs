@@ -23,6 +23,9 @@ pub struct CellGrid {
     /// `start[c]..start[c+1]` are the (sorted) particles of cell c.
     pub start: Vec<u32>,
     cell_of: Vec<u32>,
+    /// The cell coordinates of each particle (indexed as `pos` was at the binning), for the
+    /// pair scan: computed once per rebuild, not again per row (three divisions).
+    coords_of: Vec<[u32; 3]>,
 }
 
 impl CellGrid {
@@ -77,9 +80,12 @@ impl CellGrid {
         self.start.clear();
         self.start.resize(ncell + 2, 0);
         self.cell_of.clear();
+        self.coords_of.clear();
         for (p, &k) in pos.iter().zip(keep) {
-            let c = self.index(self.coords(*p)) as u32;
+            let xyz = self.coords(*p);
+            let c = self.index(xyz) as u32;
             self.cell_of.push(c);
+            self.coords_of.push(xyz.map(|x| x as u32));
             self.start[c as usize + 2] += k as u32;
         }
         for c in 1..=ncell {
@@ -374,8 +380,8 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
         for i in range {
             let pi = self.pos[i];
             let ri = self.radius[i];
-            let c = g.coords(pi);
             let oi = self.order[i];
+            let c = g.coords_of[oi as usize].map(|x| x as usize);
             let row_start = nbr.len();
             // the rows of cells around i's cell that can hold a j > i: each row's three cells
             // are one contiguous run of the sorted particles, of which the part past i is
