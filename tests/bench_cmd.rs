@@ -159,10 +159,10 @@ fn bad_rank_counts_are_refused() {
 }
 
 /// A peer whose start-up (here a LIGGGHTS behind a 1 s sleep) outweighs the run of `--steps`
-/// steps is timed again over 4, 16, ... times the steps, and the table says so. The default
-/// 4000-sphere funnel: over the longest of these runs (0.5 s) it keeps most of its spheres,
-/// so each longer run has about four times the work (a 300-sphere funnel may empty, or jam,
-/// depending on round-off in the packing).
+/// steps is timed again over 4, 16, ... times the steps, and the table says so. The small
+/// funnel refined to 4000 spheres (dt 1.7e-5 s) keeps its spheres over the longest of these
+/// runs (12,800 steps, 0.22 s), so each longer run has about four times the work; its own 300
+/// spheres leave it within about 0.2 s, after which longer runs add no work.
 #[test]
 fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     if !peer_available(Engine::Liggghts) {

@@ -395,7 +395,7 @@ enum Rough {
 }
 
 /// How often a peer run whose start-up outweighs its timed part is repeated with
-/// [`PEER_STEP_GROWTH`] times the steps, before the bench gives up.
+/// [`PEER_STEP_GROWTH`] times the steps, before its figures are kept as rough.
 const PEER_RETRIES: u32 = 3;
 const PEER_STEP_GROWTH: u64 = 4;
 /// A run with [`PEER_STEP_GROWTH`] times the steps that gained less than this factor of
