@@ -21,7 +21,7 @@ use crate::analysis::stats::{tost_paired, Verdict};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::report::model::RunRecord;
-use crate::run::campaign::{Campaign, EngineKind};
+use crate::run::campaign::{default_jobs, Campaign, EngineKind};
 use crate::scene::{load_scene, LoadedScene};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -119,6 +119,7 @@ fn run_native(loaded: &LoadedScene, seeds: &[u64], quiet: bool) -> Result<Vec<Ba
         cache: cache.path().to_path_buf(),
         quiet: true,
         packing_from: None,
+        jobs: default_jobs(loaded),
     };
     let runs = c.run(|m| {
         if !quiet {

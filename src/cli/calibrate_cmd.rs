@@ -14,7 +14,7 @@
 use crate::error::{Error, Result};
 use crate::io::atomic::{write_atomic, StagedDir};
 use crate::report::model::RunRecord;
-use crate::run::campaign::{Campaign, EngineKind};
+use crate::run::campaign::{default_jobs, Campaign, EngineKind};
 use crate::scene::{load_scene, LoadedScene};
 use clap::Args;
 use serde::Serialize;
@@ -180,6 +180,7 @@ pub fn calibrate(a: CalibrateArgs) -> Result<i32> {
                 cache: cache.join(format!("fe{f_e}_ch{c_h}_t{}", m.elapsed_min)),
                 quiet: true,
                 packing_from: Some((&fill, cache.join("packings"))),
+                jobs: default_jobs(&l),
             };
             let runs = c.run(|_| {})?;
             let t95: Vec<f64> = runs

@@ -200,6 +200,9 @@ pub struct PeerOutput {
     pub wall_time_discharge: f64,
     /// The peer's main log (LIGGGHTS screen.log, YADE stdout).
     pub raw_log: PathBuf,
+    /// CPU seconds (user + system) of the peer's process, with the children it reaped (the
+    /// ranks of an MPI job), read when it exited.
+    pub cpu_time: f64,
     /// The particles present at the gate opening (for the fill case: the peer's settled packing).
     pub packing_at_gate: Vec<PeerParticle>,
     /// The run directory (= deck dir).

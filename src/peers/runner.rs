@@ -108,6 +108,8 @@ struct Ctx {
     engine: Engine,
     run_dir: PathBuf,
     log: PathBuf,
+    /// CPU seconds of the peer's processes run so far ([`run_process`]).
+    cpu_time: std::cell::Cell<f64>,
 }
 
 impl Ctx {
@@ -148,8 +150,41 @@ impl Ctx {
     }
 }
 
+/// CPU seconds (user + system) of the child `pid` once it has exited, with those of the
+/// children it reaped (the ranks under `mpirun`); `None` while it runs. Read from the zombie
+/// without reaping it: Linux's `waitid` system call with `WNOWAIT` fills a `rusage` of the
+/// process and its reaped children (glibc's wrapper drops that argument), and the caller's wait
+/// reaps it afterwards. Unlike differences of `getrusage(RUSAGE_CHILDREN)`, this stays the
+/// child's own figure while other peers run beside it.
+fn exited_cpu_time(pid: u32) -> std::io::Result<Option<f64>> {
+    // SAFETY: plain system call writing into the two structs we own (zeroed: si_pid stays 0
+    // when no child has exited, WNOHANG)
+    let (mut info, mut usage): (libc::siginfo_t, libc::rusage) =
+        unsafe { (std::mem::zeroed(), std::mem::zeroed()) };
+    let r = unsafe {
+        libc::syscall(
+            libc::SYS_waitid,
+            libc::P_PID,
+            pid as libc::id_t,
+            &mut info as *mut libc::siginfo_t,
+            libc::WEXITED | libc::WNOWAIT | libc::WNOHANG,
+            &mut usage as *mut libc::rusage,
+        )
+    };
+    if r < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: a siginfo_t the kernel filled for a child state change (or left zeroed)
+    if unsafe { info.si_pid() } == 0 {
+        return Ok(None);
+    }
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + 1e-6 * t.tv_usec as f64;
+    Ok(Some(seconds(usage.ru_utime) + seconds(usage.ru_stime)))
+}
+
 /// Runs `program args` in `dir` in a new process group, stdout/stderr to files, killing the
-/// group on timeout. Returns the exit status description on success (exit code 0).
+/// group on timeout. Returns the exit status description on success (exit code 0); the
+/// child's CPU time is added to `ctx.cpu_time`.
 fn run_process(
     ctx: &Ctx,
     program: &Path,
@@ -167,24 +202,22 @@ fn run_process(
             cmd.process_group(0);
             Ok(())
         });
-    let handle = expr.start().map_err(|e| PeerError::Spawn {
+    let spawn_error = |source| PeerError::Spawn {
         engine: ctx.engine,
         program: program.to_path_buf(),
-        source: e,
-    })?;
+        source,
+    };
+    let handle = expr.start().map_err(spawn_error)?;
     let pids = handle.pids();
+    let leader = *pids
+        .first()
+        .ok_or_else(|| spawn_error(std::io::Error::other("no process id")))?;
     let start = Instant::now();
     let status = loop {
-        match handle.try_wait() {
-            Ok(Some(out)) => break out.status,
-            Ok(None) => {}
-            Err(e) => {
-                return Err(PeerError::Spawn {
-                    engine: ctx.engine,
-                    program: program.to_path_buf(),
-                    source: e,
-                })
-            }
+        // its CPU time is read before it is reaped (the wait below)
+        if let Some(cpu) = exited_cpu_time(leader).map_err(spawn_error)? {
+            ctx.cpu_time.set(ctx.cpu_time.get() + cpu);
+            break handle.wait().map_err(spawn_error)?.status;
         }
         if start.elapsed() >= timeout {
             for &pid in &pids {
@@ -252,6 +285,7 @@ fn liggghts_ctx(deck: &DeckFiles) -> Ctx {
         engine: Engine::Liggghts,
         run_dir: deck.dir.clone(),
         log: deck.dir.join("screen.log"),
+        cpu_time: Default::default(),
     }
 }
 
@@ -260,6 +294,7 @@ fn yade_ctx(deck: &DeckFiles) -> Ctx {
         engine: Engine::Yade,
         run_dir: deck.dir.clone(),
         log: deck.dir.join("stdout.txt"),
+        cpu_time: Default::default(),
     }
 }
 
@@ -744,6 +779,7 @@ fn finish(
         wall_time_settle: timing.0,
         wall_time_discharge: timing.1,
         raw_log: ctx.log.clone(),
+        cpu_time: ctx.cpu_time.get(),
         packing_at_gate: packing,
         run_dir: ctx.run_dir.clone(),
     })
@@ -863,4 +899,36 @@ fn parse_yade(deck: &DeckFiles, ctx: &Ctx) -> Result<PeerOutput, PeerError> {
         &dpath,
         (ws, wd, steps as u64),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exited_cpu_time;
+    use std::process::{Child, Command};
+
+    /// Polls until `child` has exited, then reaps it: its CPU seconds and its exit code.
+    fn cpu_then_reap(child: &mut Child) -> (f64, Option<i32>) {
+        loop {
+            if let Some(cpu) = exited_cpu_time(child.id()).unwrap() {
+                // still a zombie for its parent to reap
+                return (cpu, child.wait().unwrap().code());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn a_childs_cpu_time_is_its_own_and_it_is_still_reaped() {
+        let sh = |script: &str| Command::new("sh").args(["-c", script]).spawn().unwrap();
+        let mut busy = sh("i=0; while [ $i -lt 300000 ]; do i=$((i+1)); done; exit 3");
+        let mut idle = sh("sleep 1; exit 4");
+        assert_eq!(exited_cpu_time(idle.id()).unwrap(), None, "still running");
+        let (busy_cpu, busy_code) = cpu_then_reap(&mut busy);
+        // the idle child ends after the busy one was reaped: a difference of
+        // getrusage(RUSAGE_CHILDREN) over its run would include the busy child's time
+        let (idle_cpu, idle_code) = cpu_then_reap(&mut idle);
+        assert_eq!((busy_code, idle_code), (Some(3), Some(4)));
+        assert!(busy_cpu > 0.0, "{busy_cpu}");
+        assert!(idle_cpu < 0.5 * busy_cpu, "{idle_cpu} against {busy_cpu}");
+    }
 }

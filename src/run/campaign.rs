@@ -5,6 +5,11 @@
 //! seed, freshdem version, engine version, paired). A run whose key matches is reused, so a
 //! killed campaign restarted loses nothing and repeats nothing; a result directory is written
 //! under a temporary name and renamed when complete, so a half-finished run is never read.
+//!
+//! Runs are independent, so up to `jobs` of them run at once, each on its own thread: a run's
+//! results do not depend on what runs beside it (native runs are deterministic per scene and
+//! seed), only its wall time does. CPU times stay each run's own: a native run's is its
+//! thread's, a peer's that of its process (`peers::runner`, read as it exits).
 
 use super::discharge_from_packing;
 use super::native::{fill_and_settle, DischargeRun, RunOptions};
@@ -18,6 +23,8 @@ use crate::peers::Engine;
 use crate::scene::{scene_hash, LoadedScene, Setup};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 /// An engine of a campaign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,6 +96,14 @@ pub fn with_seed(loaded: &LoadedScene, seed: u64) -> Result<Setup> {
     Ok(Setup::new(&l)?)
 }
 
+/// How many runs of `loaded` a campaign runs at once by default: one per core this process may
+/// use, divided by the native threads a run takes (a two-thread run's worker spins while it
+/// waits, so two of them on two cores would stall each other).
+pub fn default_jobs(loaded: &LoadedScene) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (cores / loaded.scene.parallel.threads.max(1)).max(1)
+}
+
 /// One campaign.
 pub struct Campaign<'a> {
     pub loaded: &'a LoadedScene,
@@ -101,6 +116,8 @@ pub struct Campaign<'a> {
     /// (e.g. the zero-age scene of an aging sweep, so that every elapsed time discharges from
     /// the same packings).
     pub packing_from: Option<(&'a LoadedScene, PathBuf)>,
+    /// Runs at once (at least 1; [`default_jobs`] fits them to the machine).
+    pub jobs: usize,
 }
 
 /// A finished (or reused) run.
@@ -180,57 +197,121 @@ impl Campaign<'_> {
             .and_then(|t| serde_json::from_str(&t).ok())
     }
 
-    /// Runs what is missing; returns every run directory in (seed, engine) order.
-    pub fn run(&self, mut progress: impl FnMut(&str)) -> Result<Vec<CampaignRun>> {
+    /// Runs what is missing, up to `jobs` runs at once (the packings of the seeds first, for a
+    /// paired campaign); returns every run directory in (seed, engine) order. On a failure no
+    /// further run starts, the runs under way finish (and are kept), and the error of the
+    /// first failed run in that order is returned.
+    pub fn run(&self, progress: impl FnMut(&str) + Send) -> Result<Vec<CampaignRun>> {
+        let progress = Mutex::new(progress);
+        let say = |m: &str| (progress.lock().unwrap_or_else(PoisonError::into_inner))(m);
+        let setups = (self.seeds.iter())
+            .map(|&seed| with_seed(self.loaded, seed))
+            .collect::<Result<Vec<_>>>()?;
         let mut out = Vec::new();
-        for &seed in &self.seeds {
-            let setup = with_seed(self.loaded, seed)?;
-            let mut packing: Option<Vec<PackedParticle>> = None;
+        let mut missing = Vec::new();
+        for (&seed, setup) in self.seeds.iter().zip(&setups) {
             for &engine in &self.engines {
-                let key = self.key(&setup, engine, seed);
                 let dir = self.dir(engine, seed);
-                if Self::done(&dir, &key) {
-                    out.push(CampaignRun {
-                        engine,
-                        seed,
-                        dir,
-                        reused: true,
-                    });
-                    continue;
+                let reused = Self::done(&dir, &self.key(setup, engine, seed));
+                if !reused {
+                    missing.push(out.len());
                 }
-                if self.paired && packing.is_none() {
-                    progress(&format!("seed {seed}: fill and settle (native)"));
-                    let fill_setup = match &self.packing_from {
-                        Some((l, _)) => with_seed(l, seed)?,
-                        None => setup.clone(),
-                    };
-                    packing = Some(self.packing(&fill_setup, seed)?);
+                out.push(CampaignRun {
+                    engine,
+                    seed,
+                    dir,
+                    reused,
+                });
+            }
+        }
+        let seed_of = |k: usize| k / self.engines.len();
+        let mut packings: Vec<Option<Vec<PackedParticle>>> = vec![None; self.seeds.len()];
+        if self.paired {
+            let mut need: Vec<usize> = missing.iter().map(|&k| seed_of(k)).collect();
+            need.dedup();
+            let filled = self.in_parallel(&need, |&si| {
+                let seed = self.seeds[si];
+                say(&format!("seed {seed}: fill and settle (native)"));
+                let fill_setup = match &self.packing_from {
+                    Some((l, _)) => with_seed(l, seed)?,
+                    None => setups[si].clone(),
+                };
+                self.packing(&fill_setup, seed)
+            })?;
+            for (si, p) in need.into_iter().zip(filled) {
+                packings[si] = Some(p);
+            }
+        }
+        self.in_parallel(&missing, |&k| {
+            let r = &out[k];
+            let si = seed_of(k);
+            say(&format!("seed {}: {} discharge", r.seed, r.engine.name()));
+            let key = self.key(&setups[si], r.engine, r.seed);
+            let staged = StagedDir::new(&r.dir)?;
+            let result = self.run_one(
+                &staged,
+                &setups[si],
+                r.engine,
+                r.seed,
+                packings[si].as_deref(),
+            );
+            match result {
+                Ok(()) => {
+                    write_json(&staged.file("key.json"), &key)?;
+                    staged.commit()?;
+                    Ok(())
                 }
-                progress(&format!("seed {seed}: {} discharge", engine.name()));
-                let staged = StagedDir::new(&dir)?;
-                let result = self.run_one(&staged, &setup, engine, seed, packing.as_deref());
-                match result {
-                    Ok(()) => {
-                        write_json(&staged.file("key.json"), &key)?;
-                        staged.commit()?;
-                        out.push(CampaignRun {
-                            engine,
-                            seed,
-                            dir,
-                            reused: false,
-                        });
-                    }
-                    Err(e) => {
-                        let kept = staged
-                            .keep_as_failed()
-                            .map(|p| p.display().to_string())
-                            .unwrap_or_default();
-                        return Err(Error::Other(format!(
-                            "{} seed {seed} failed (kept in {kept}): {e}",
-                            engine.name()
-                        )));
-                    }
+                Err(e) => {
+                    let kept = staged
+                        .keep_as_failed()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default();
+                    Err(Error::Other(format!(
+                        "{} seed {} failed (kept in {kept}): {e}",
+                        r.engine.name(),
+                        r.seed
+                    )))
                 }
+            }
+        })?;
+        Ok(out)
+    }
+
+    /// `f` of every item, on up to `jobs` threads taking the items in order; the results in
+    /// the items' order, or the error of the first item (in that order) that failed. After a
+    /// failure no item is started.
+    fn in_parallel<T: Sync, R: Send>(
+        &self,
+        items: &[T],
+        f: impl Fn(&T) -> Result<R> + Sync,
+    ) -> Result<Vec<R>> {
+        let results: Vec<Mutex<Option<Result<R>>>> =
+            items.iter().map(|_| Mutex::new(None)).collect();
+        let (next, failed) = (AtomicUsize::new(0), AtomicBool::new(false));
+        let work = || {
+            while !failed.load(Ordering::Relaxed) {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(item) = items.get(k) else { break };
+                let r = f(item);
+                if r.is_err() {
+                    failed.store(true, Ordering::Relaxed);
+                }
+                *results[k].lock().unwrap_or_else(PoisonError::into_inner) = Some(r);
+            }
+        };
+        let threads = self.jobs.clamp(1, items.len().max(1));
+        std::thread::scope(|s| {
+            for _ in 1..threads {
+                s.spawn(work);
+            }
+            work();
+        });
+        // items are taken in order, so every item before the first failure ran
+        let mut out = Vec::with_capacity(items.len());
+        for r in results {
+            match r.into_inner().unwrap_or_else(PoisonError::into_inner) {
+                Some(r) => out.push(r?),
+                None => break,
             }
         }
         Ok(out)

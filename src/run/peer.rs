@@ -4,7 +4,7 @@
 use super::native::DischargeRun;
 use crate::error::{Error, Result};
 use crate::io::packing::PackedParticle;
-use crate::io::results::{children_cpu_time, ExitRecord, Outcome, PhaseCost};
+use crate::io::results::{ExitRecord, Outcome, PhaseCost};
 use crate::peers::bodies::PeerBonds;
 use crate::peers::{
     run_liggghts, run_yade, write_liggghts_deck, write_yade_deck, DeckFiles, Engine, PeerOutput,
@@ -117,14 +117,13 @@ pub fn run_deck(
     deck: &DeckFiles,
     timeout: Duration,
 ) -> Result<(DischargeRun, PeerOutput)> {
-    let cpu0 = children_cpu_time();
     let out = match deck.engine {
         Engine::Liggghts => run_liggghts(deck, timeout),
         Engine::Yade => run_yade(deck, timeout),
     }
     .map_err(|e| Error::Peer(e.to_string()))?;
     // the peer's CPU time, split between its phases in proportion to their wall times
-    let cpu = children_cpu_time() - cpu0;
+    let cpu = out.cpu_time;
     let wall = out.wall_time_settle + out.wall_time_discharge;
     let cpu_discharge = if wall > 0.0 {
         cpu * out.wall_time_discharge / wall
