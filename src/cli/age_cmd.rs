@@ -8,7 +8,7 @@ use crate::io::atomic::{write_atomic, StagedDir};
 use crate::io::results::Outcome;
 use crate::report::model::RunRecord;
 use crate::report::svg::{series_color, Axis, Plot};
-use crate::run::campaign::{default_jobs, Campaign, EngineKind};
+use crate::run::campaign::{Campaign, EngineKind};
 use crate::scene::aging_schema::RemixSpec;
 use crate::scene::{load_scene, Effect, LoadedScene};
 use clap::Args;
@@ -40,10 +40,11 @@ pub struct AgeArgs {
     /// Run cache (default runs/cache/age_<scene>)
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Runs at once (default: the cores this process may use, divided by the native threads
-    /// of a run; 0 counts as 1)
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    /// Runs at once (0 counts as 1). Default 1: the report's costs are those of runs alone;
+    /// with more, runs slow each other through the shared cores and caches (on the 2-core
+    /// development machine two YADE runs at once took 1.45 times the CPU time of one)
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
     #[arg(long)]
     pub quiet: bool,
 }
@@ -171,7 +172,7 @@ pub fn age(a: AgeArgs) -> Result<i32> {
                 cache: cache.join(key),
                 quiet: true,
                 packing_from: Some((&fill_scene, cache.join("packings"))),
-                jobs: a.jobs.unwrap_or_else(|| default_jobs(&l)),
+                jobs: a.jobs,
             };
             let quiet = a.quiet;
             let runs = c.run(|m| {

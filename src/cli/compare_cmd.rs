@@ -7,7 +7,7 @@ use crate::io::atomic::StagedDir;
 use crate::report::compare::{analyze, ComparisonResult};
 use crate::report::model::{ComparisonInput, RunRecord};
 use crate::report::render::write_report;
-use crate::run::campaign::{default_jobs, parse_engines, Campaign};
+use crate::run::campaign::{parse_engines, Campaign};
 use crate::scene::{load_scene, LoadedScene, Setup};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -34,10 +34,11 @@ pub struct CompareArgs {
     /// Where runs are cached (default runs/cache/<scene name>); finished runs are reused
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Runs at once (default: the cores this process may use, divided by the native threads
-    /// of a run; 0 counts as 1)
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    /// Runs at once (0 counts as 1). Default 1: the report's costs are those of runs alone;
+    /// with more, runs slow each other through the shared cores and caches (on the 2-core
+    /// development machine two YADE runs at once took 1.45 times the CPU time of one)
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
     #[arg(long)]
     pub quiet: bool,
 }
@@ -81,7 +82,7 @@ pub fn compare_into(
         cache: cache.to_path_buf(),
         quiet: true,
         packing_from: None,
-        jobs: args.jobs.unwrap_or_else(|| default_jobs(loaded)),
+        jobs: args.jobs,
     };
     let quiet = args.quiet;
     let runs = campaign.run(|msg| {

@@ -116,7 +116,7 @@ pub fn nightly(a: NightlyArgs) -> Result<i32> {
             unpaired: false,
             margin: None,
             cache: None,
-            jobs: None,
+            jobs: 1,
             quiet: a.quiet,
         };
         let report_dir = a.out.join(&date).join(&name);

@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 use crate::io::atomic::StagedDir;
 use crate::report::model::RunRecord;
 use crate::report::study::{analyze_study, write_study, StudyInput, StudySetting};
-use crate::run::campaign::{default_jobs, Campaign, EngineKind};
+use crate::run::campaign::{Campaign, EngineKind};
 use crate::scene::{load_scene, LoadedScene, Setup};
 use clap::Args;
 use std::path::PathBuf;
@@ -30,10 +30,11 @@ pub struct StudyArgs {
     /// Run cache (default runs/cache/study_<scene>_<knob>)
     #[arg(long)]
     pub cache: Option<PathBuf>,
-    /// Runs at once (default: the cores this process may use, divided by the native threads
-    /// of a run; 0 counts as 1)
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    /// Runs at once (0 counts as 1). Default 1: the report's costs are those of runs alone;
+    /// with more, runs slow each other through the shared cores and caches (on the 2-core
+    /// development machine two YADE runs at once took 1.45 times the CPU time of one)
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
     #[arg(long)]
     pub quiet: bool,
 }
@@ -166,7 +167,7 @@ pub fn study(a: StudyArgs) -> Result<i32> {
             cache: cache.join(format!("{}_{v}", k.name)),
             quiet: true,
             packing_from: None,
-            jobs: a.jobs.unwrap_or_else(|| default_jobs(l)),
+            jobs: a.jobs,
         };
         let quiet = a.quiet;
         let runs = match c.run(|m| {

@@ -8,8 +8,11 @@
 //!
 //! Runs are independent, so up to `jobs` of them run at once, each on its own thread: a run's
 //! results do not depend on what runs beside it (native runs are deterministic per scene and
-//! seed), only its wall time does. CPU times stay each run's own: a native run's is its
-//! thread's, a peer's that of its process (`peers::runner`, read as it exits).
+//! seed), only its cost does. CPU times are counted per run (a native run's thread, a peer's
+//! process: `peers::runner`, read as it exits), but runs sharing the cores and caches slow
+//! each other, so the commands that report costs (`compare`, `study`, `age`) run one at a
+//! time unless told otherwise, and the gate and the calibration, which report none, fill the
+//! machine ([`default_jobs`]).
 
 use super::discharge_from_packing;
 use super::native::{fill_and_settle, DischargeRun, RunOptions};
