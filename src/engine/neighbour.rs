@@ -5,8 +5,12 @@
 //! valid while no particle has moved more than skin/2 since (two particles approach by at most
 //! skin), so it is rebuilt only then (LIGGGHTS `neighbor ... bin` with `neigh_modify delay 0`).
 //! At a rebuild the particles are first sorted by cell, which keeps neighbours close in memory.
+//! Most rebuilds of a discharge scan again only the pairs of the spheres that moved
+//! ([`super::partial_rebuild`]): "when it was built" is then per sphere, each sphere's
+//! reference position, and a rebuild is due when one sphere moved skin/2 from its own.
 
 use super::kernel::PairKernel;
+use super::partial_rebuild::PartialScratch;
 use super::particles::{Particles, ReorderScratch};
 use super::split_fill;
 use super::team::Team;
@@ -29,6 +33,11 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
+    /// The cell coordinates of particle `i` (indexed as at the last binning).
+    pub(super) fn cell_coords(&self, i: usize) -> [usize; 3] {
+        self.coords_of[i].map(|x| x as usize)
+    }
+
     fn coords(&self, p: DVec3) -> [usize; 3] {
         let q = (p - self.origin) / self.cell;
         let c = |x: f64, d: usize| (x.max(0.0) as usize).min(d - 1);
@@ -39,7 +48,7 @@ impl CellGrid {
         ]
     }
 
-    fn index(&self, c: [usize; 3]) -> usize {
+    pub(super) fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
 
@@ -48,7 +57,13 @@ impl CellGrid {
     /// bounding box of all of `pos`, dropped particles included, and `start` counts only the
     /// kept ones: the grid and the order of sorting all and dropping afterwards, in one pass
     /// fewer over the cells and the particles.
-    fn bin(&mut self, pos: &[DVec3], keep: &[bool], min_cell: f64, order: &mut Vec<u32>) {
+    pub(super) fn bin(
+        &mut self,
+        pos: &[DVec3],
+        keep: &[bool],
+        min_cell: f64,
+        order: &mut Vec<u32>,
+    ) {
         let n = pos.len();
         debug_assert_eq!(keep.len(), n);
         let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
@@ -149,13 +164,13 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub owner: Vec<u32>,
     pub hist: Vec<H>,
     pub grid: CellGrid,
-    old_row: Vec<u32>,
-    old_nbr: Vec<u32>,
-    old_hist: Vec<H>,
-    pos_at_build: Vec<DVec3>,
+    pub(super) old_row: Vec<u32>,
+    pub(super) old_nbr: Vec<u32>,
+    pub(super) old_hist: Vec<H>,
+    pub(super) pos_at_build: Vec<DVec3>,
     /// new index -> index before the last rebuild
     pub order: Vec<u32>,
-    reorder: ReorderScratch,
+    pub(super) reorder: ReorderScratch,
     pub rebuilds: u64,
     /// Rows, neighbours and history of the second thread's half in a two-thread rebuild.
     scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
@@ -166,6 +181,9 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     /// x, y, z of the re-ordered particles in separate arrays for the vector distance test
     /// (contiguous loads instead of strided gathers).
     soa: [Vec<f64>; 3],
+    /// Rebuild in part where allowed ([`super::partial_rebuild`]); false: every rebuild full.
+    pub partial_rebuilds: bool,
+    pub(super) partial: PartialScratch,
 }
 
 impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
@@ -187,12 +205,20 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             scratch_b: (Vec::new(), Vec::new(), Vec::new()),
             vector_scan: PairKernel::Scalar,
             soa: [Vec::new(), Vec::new(), Vec::new()],
+            partial_rebuilds: true,
+            partial: PartialScratch::default(),
         }
     }
 
-    /// Positions at the last build and the squared rebuild distance (skin/2)^2.
+    /// Each sphere's reference position (where its pairs were last scanned; all the same
+    /// build's after a full rebuild) and the squared rebuild distance (skin/2)^2.
     pub fn build_positions(&self) -> (&[DVec3], f64) {
         (&self.pos_at_build, 0.25 * self.skin * self.skin)
+    }
+
+    /// Partial rebuilds so far ([`super::partial_rebuild`]).
+    pub fn partial_rebuild_count(&self) -> u64 {
+        self.partial.count
     }
 
     /// True when some particle moved more than skin/2 since the last build.
@@ -230,6 +256,10 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         team: Option<(&Team, usize)>,
     ) -> &[u32] {
         self.rebuilds += 1;
+        if F::NONE && self.try_partial_rebuild(p, keep, team) {
+            return &self.order;
+        }
+        self.partial.since_full = 0;
         let rmax = p.max_radius();
         let min_cell = 2.0 * rmax + self.skin;
         let mut order = std::mem::take(&mut self.order);
@@ -562,6 +592,7 @@ mod tests {
         let mut p = cloud(800, 3);
         let skin = 0.005;
         let mut l = NeighbourList::<u64>::new(skin);
+        l.partial_rebuilds = false; // every rebuild a full one: the list of the positions now
         let keep = vec![true; p.len()];
         l.rebuild(&mut p, &keep, None);
         assert_eq!(listed(&p, &l), brute(&p, skin));
@@ -648,6 +679,10 @@ mod tests {
             NeighbourList::<u64>::new(skin),
         );
         l2.vector_scan = kernel;
+        // full rebuilds, whose lists are those of the positions now (the partial rebuild's
+        // scan is scalar)
+        l1.partial_rebuilds = false;
+        l2.partial_rebuilds = false;
         let keep = vec![true; 1500];
         for round in 0..3 {
             l1.rebuild(&mut p1, &keep, None);
@@ -700,6 +735,110 @@ mod tests {
         l1.rebuild_filtered(&mut p1, &keep, &Every7th, None);
         assert_eq!(l1.nbr, l2.nbr);
         assert!(listed(&p2, &l2).len() < brute(&p2, skin).len());
+    }
+
+    /// A partial rebuild lists exactly the pairs whose reference positions are within
+    /// r_i + r_j + skin (so every pair within r_i + r_j now), resets the references of the
+    /// spheres that moved more than a quarter skin only, and keeps every history of a pair it
+    /// keeps; discharged spheres are dropped with the order otherwise kept.
+    #[test]
+    fn a_partial_rebuild_lists_the_pairs_of_the_references() {
+        use rand::Rng;
+        let skin = 0.005;
+        let mut p = cloud(3000, 5);
+        let mut l = NeighbourList::<u64>::new(skin);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        l.rebuild(&mut p, &[true; 3000], None);
+        let code = |p: &Particles, i: usize, j: usize| {
+            p.id[i].min(p.id[j]) * 100_000 + p.id[i].max(p.id[j])
+        };
+        for round in 0..3 {
+            let mut before = std::collections::HashSet::new();
+            for i in 0..p.len() {
+                for k in l.row[i] as usize..l.row[i + 1] as usize {
+                    let j = l.nbr[k] as usize;
+                    l.hist[k] = code(&p, i, j);
+                    before.insert(l.hist[k]);
+                }
+            }
+            let refs_before: Vec<DVec3> = l.build_positions().0.to_vec();
+            let ids_before = p.id.clone();
+            // one sphere in ten moves 0.3-0.45 skin from its reference, the others less than
+            // a fifth of a skin; three are dropped
+            for (x, r) in p.pos.iter_mut().zip(&refs_before) {
+                let dir = DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5;
+                let d = if rng.gen::<f64>() < 0.1 {
+                    0.3 + 0.15 * rng.gen::<f64>()
+                } else {
+                    0.2 * rng.gen::<f64>()
+                };
+                *x = *r + dir.normalize() * d * skin;
+            }
+            let mut keep = vec![true; p.len()];
+            for k in [7, 100 + round, 2000] {
+                keep[k] = false;
+            }
+            let partial_before = l.partial_rebuild_count();
+            l.rebuild(&mut p, &keep, None);
+            assert_eq!(
+                l.partial_rebuild_count(),
+                partial_before + 1,
+                "round {round}"
+            );
+            let kept: Vec<u64> = (0..keep.len())
+                .filter(|&k| keep[k])
+                .map(|k| ids_before[k])
+                .collect();
+            assert_eq!(p.id, kept, "order kept, dropped ones gone");
+            // the references: movers' where they are, the others' unchanged
+            let refs = l.build_positions().0.to_vec();
+            let mut reset = 0;
+            for (i, &o) in l.order.iter().enumerate() {
+                let (x, r_old) = (p.pos[i], refs_before[o as usize]);
+                if (x - r_old).length() > 0.25 * skin {
+                    assert_eq!(refs[i], x);
+                    reset += 1;
+                } else {
+                    assert_eq!(refs[i], r_old);
+                }
+            }
+            assert!(reset > 200 && reset < 400, "{reset} movers");
+            let mut at_refs = p.clone();
+            at_refs.pos = refs;
+            assert_eq!(listed(&p, &l), brute(&at_refs, skin), "round {round}");
+            let listed_now = listed(&p, &l);
+            for pair in brute(&p, 0.0) {
+                assert!(listed_now.binary_search(&pair).is_ok(), "{pair:?} touches");
+            }
+            assert_eq!(l.owner.len(), l.nbr.len());
+            let mut carried = 0;
+            for i in 0..p.len() {
+                for k in l.row[i] as usize..l.row[i + 1] as usize {
+                    assert_eq!(l.owner[k] as usize, i);
+                    let j = l.nbr[k] as usize;
+                    let c = code(&p, i, j);
+                    let want = if before.contains(&c) { c } else { 0 };
+                    assert_eq!(l.hist[k], want, "entry {k}");
+                    carried += (want != 0) as usize;
+                }
+            }
+            assert!(carried > l.pairs() / 2);
+        }
+        // a full rebuild after MAX_PARTIALS partial ones, and where too many moved
+        let full = |l: &NeighbourList<u64>| l.rebuilds - l.partial_rebuild_count();
+        let keep = vec![true; p.len()];
+        let f0 = full(&l);
+        for _ in 0..super::super::partial_rebuild::MAX_PARTIALS {
+            p.pos[0].x += 0.3 * skin;
+            l.rebuild(&mut p, &keep, None);
+        }
+        assert_eq!(full(&l), f0 + 1);
+        for x in p.pos.iter_mut() {
+            x.x += 0.3 * skin;
+        }
+        l.rebuild(&mut p, &keep, None);
+        assert_eq!(full(&l), f0 + 2);
+        assert_eq!(listed(&p, &l), brute(&p, skin));
     }
 
     #[test]

@@ -83,6 +83,14 @@ pub struct WallSet<H: Copy + Default> {
 /// The plane of triangle `tri` (vertices `abc`) of `m` if the projection of `p` lies more than
 /// `skin` deep inside it: then it stays inside while the centre moves less than a skin, and the
 /// contact is a plane contact. Fresh and carried rows mark their face regions with this alone.
+/// True when a wall candidate row built at `built` still serves, until the next rebuild, a
+/// sphere whose reference position is `x_ref` ([`WallSet::rebuild`]): |x_ref − built| <
+/// skin/2. After a full list rebuild the reference is the centre itself.
+#[inline]
+fn carry_row(built: DVec3, x_ref: DVec3, half_skin: f64) -> bool {
+    built.distance_squared(x_ref) < half_skin * half_skin
+}
+
 fn deep_face(m: &TriMesh, tri: usize, abc: [DVec3; 3], p: DVec3, skin: f64) -> Option<FacePlane> {
     let [a, b, c] = abc;
     (face_depth(p, a, b, c, m.normals[tri]) > skin).then(|| FacePlane::of(m, tri))
@@ -186,16 +194,21 @@ impl<H: Copy + Default> WallSet<H> {
     ///
     /// A row's triangles serve while its sphere's centre is within skin of where the row was
     /// built: a triangle left out was at least radius + skin away, so it is still not touched.
-    /// Between two rebuilds a centre moves at most skin/2 (the neighbour list's criterion), so
-    /// the triangles of a sphere that has moved less than skin/2 since its row was built serve
-    /// until the next rebuild too: they are carried over instead of queried again (the walls
-    /// are fixed; after a gate opens every sphere is queried), and only their face regions are
-    /// marked again from the centre (more than a skin deep: inside until the next rebuild).
+    /// Until the next rebuild a centre x stays within skin/2 of its reference position
+    /// x_ref = `refs[i]` (the neighbour list's criterion; the reference is the centre itself
+    /// after a full list rebuild, and at most a quarter skin from it after a partial one), so
+    /// the triangles of a sphere whose row was built within skin/2 of x_ref serve until the
+    /// next rebuild too (|x − built| ≤ |x − x_ref| + |x_ref − built| < skin): they are carried
+    /// over instead of queried again (the walls are fixed; after a gate opens every sphere is
+    /// queried), and only their face regions are marked again from the centre (more than a
+    /// skin deep: inside until the next rebuild, the centre moving less than skin/2 +
+    /// |x − x_ref| ≤ 3 skin/4 from where it is).
     /// The contacts, their order and the formula each is computed by are the same either way.
     pub fn rebuild(
         &mut self,
         pos: &[DVec3],
         radius: &[f64],
+        refs: &[DVec3],
         skin: f64,
         order: &[u32],
         n_old: usize,
@@ -218,10 +231,9 @@ impl<H: Copy + Default> WallSet<H> {
         if let Some(grid) = self.grid.as_mut() {
             let (meshes, group_offset) = (&self.meshes, &self.group_offset);
             let margin = grid.margin();
-            let keep2 = 0.25 * skin * skin;
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
                 let o = order[i] as usize;
-                if reuse && o < n_old && p.distance_squared(old.built_at[o]) < keep2 {
+                if reuse && o < n_old && carry_row(old.built_at[o], refs[i], 0.5 * skin) {
                     let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
                     self.cand.extend_from_slice(&old.cand[s..e]);
                     self.cand_key.extend_from_slice(&old.key[s..e]);
@@ -533,7 +545,7 @@ mod tests {
         };
         let mut walls = WallSet::<()>::new(Vec::new(), Vec::new(), vec![plane], 1.0, 0.1).unwrap();
         let pos = [DVec3::Z, DVec3::Z * 5.0];
-        walls.rebuild(&pos, &[0.5; 2], 0.1, &[0, 1], 2);
+        walls.rebuild(&pos, &[0.5; 2], &pos, 0.1, &[0, 1], 2);
         walls.begin_pass();
         assert_eq!(walls.pass().0.reachable(0, 2), None);
         // the gate plane removed: no plane, no mesh, nothing to touch
@@ -554,7 +566,7 @@ mod tests {
         let mut walls = WallSet::<()>::new(vec![gate], vec![true], Vec::new(), 0.5, 0.2).unwrap();
         let (r, skin) = (0.1, 0.02);
         let centre = DVec3::new(0.0, 0.0, 0.09);
-        walls.rebuild(&[centre], &[r], skin, &[0], 1);
+        walls.rebuild(&[centre], &[r], &[centre], skin, &[0], 1);
         let touches = |walls: &mut WallSet<()>| {
             walls.begin_pass();
             let (geom, mut pass) = walls.pass();
@@ -649,7 +661,7 @@ mod tests {
         let n = pos.len();
         let mut walls = funnel_walls(&meshes);
         let identity: Vec<u32> = (0..n as u32).collect();
-        walls.rebuild(&pos, &vec![R; n], SKIN, &identity, n);
+        walls.rebuild(&pos, &vec![R; n], &pos, SKIN, &identity, n);
         assert_eq!(
             walls.rows_carried(),
             0,
@@ -662,11 +674,11 @@ mod tests {
         let order: Vec<u32> = (0..n as u32 - 1).rev().collect();
         let now: Vec<DVec3> = order.iter().map(|&o| moved[o as usize]).collect();
         let radius = vec![R; now.len()];
-        walls.rebuild(&now, &radius, SKIN, &order, n);
+        walls.rebuild(&now, &radius, &now, SKIN, &order, n);
         let carried = order.iter().filter(|&&o| o % 2 == 0).count();
         assert_eq!(walls.rows_carried(), carried);
         let mut fresh = funnel_walls(&meshes);
-        fresh.rebuild(&now, &radius, SKIN, &identity[..now.len()], now.len());
+        fresh.rebuild(&now, &radius, &now, SKIN, &identity[..now.len()], now.len());
         // until the next rebuild each sphere moves up to skin/2 more, towards the walls
         let later: Vec<DVec3> = now
             .iter()
@@ -693,7 +705,14 @@ mod tests {
         assert_eq!(a, b);
         // the gate opened: nothing is carried at the next rebuild
         assert!(walls.open_gate());
-        walls.rebuild(&later, &radius, SKIN, &identity[..later.len()], later.len());
+        walls.rebuild(
+            &later,
+            &radius,
+            &later,
+            SKIN,
+            &identity[..later.len()],
+            later.len(),
+        );
         assert_eq!(walls.rows_carried(), 0);
     }
 
@@ -727,7 +746,7 @@ mod tests {
         let radius = vec![r; pos.len()];
         let mut walls = funnel_walls(&meshes);
         let order: Vec<u32> = (0..pos.len() as u32).collect();
-        walls.rebuild(&pos, &radius, skin, &order, pos.len());
+        walls.rebuild(&pos, &radius, &pos, skin, &order, pos.len());
         // the filter drops some of the triangles the grid's cells hold (here, with every
         // centre near a wall, about a third)
         let mut grid = TriangleGrid::new(&meshes, 2.0 * r + skin, 0.0).unwrap();

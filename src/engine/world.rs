@@ -462,17 +462,18 @@ impl<M: ContactLaw> World<M> {
         // the sink's watch list, are independent: on two threads they run side by side
         let walls = &mut self.walls;
         let p = &self.particles;
+        let refs = self.nlist.build_positions().0;
         let (watch, sink_z) = (&mut self.sink_watch, self.sink_z);
         self.sink_watch_z = sink_z;
         match self.team.as_ref() {
             None => {
-                walls.rebuild(&p.pos, &p.radius, skin, order, n_old);
+                walls.rebuild(&p.pos, &p.radius, refs, skin, order, n_old);
                 watch_sink(&p.pos, sink_z + skin, watch);
             }
             Some(team) => {
                 let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
                 team.join(
-                    || walls.rebuild(&p.pos, &p.radius, skin, order, n_old),
+                    || walls.rebuild(&p.pos, &p.radius, refs, skin, order, n_old),
                     || {
                         touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix);
                         watch_sink(&p.pos, sink_z + skin, watch);
