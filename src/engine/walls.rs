@@ -716,6 +716,53 @@ mod tests {
         assert_eq!(walls.rows_carried(), 0);
     }
 
+    /// After a partial list rebuild a sphere's reference may be a quarter skin from its
+    /// centre: a row built within skin/2 of the reference is carried although the centre is
+    /// farther from where the row was built, and gives the contacts of a fresh row until the
+    /// next rebuild (the centre within skin/2 of its reference).
+    #[test]
+    fn rows_carried_by_the_reference_give_the_contacts_of_fresh_rows() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let pos = near_the_walls(&f, 2000, &mut rng);
+        let n = pos.len();
+        let radius = vec![R; n];
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let mut walls = funnel_walls(&meshes);
+        walls.rebuild(&pos, &radius, &pos, SKIN, &identity, n);
+        // references: the even spheres' just under skin/2 towards the walls from where their
+        // rows were built, the odd ones' 0.6 skin away; the centres a further quarter skin
+        // towards the walls (0.74 skin from the even rows' build)
+        let refs = step_apart(&pos, &meshes, &mut rng, |_| 0.6 * SKIN);
+        let now: Vec<DVec3> = refs
+            .iter()
+            .map(|r| towards_the_walls(*r, 0.249 * SKIN, &meshes))
+            .collect();
+        walls.rebuild(&now, &radius, &refs, SKIN, &identity, n);
+        assert_eq!(walls.rows_carried(), n / 2);
+        let mut fresh = funnel_walls(&meshes);
+        fresh.rebuild(&now, &radius, &now, SKIN, &identity, n);
+        let later: Vec<DVec3> = refs
+            .iter()
+            .map(|r| towards_the_walls(*r, 0.499 * SKIN, &meshes))
+            .collect();
+        let contacts = |w: &mut WallSet<()>| {
+            w.begin_pass();
+            let (geom, mut pass) = w.pass();
+            let mut got = Vec::new();
+            for (i, p) in later.iter().enumerate() {
+                pass.for_each_contact(&geom, i, *p, R, |t, _| {
+                    got.push((i, t.key, t.overlap.to_bits()))
+                });
+            }
+            got
+        };
+        let (a, b) = (contacts(&mut walls), contacts(&mut fresh));
+        assert!(a.len() > 500, "only {} contacts", a.len());
+        assert_eq!(a, b);
+    }
+
     fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {
         let n = g.cand_row.len() - 1;
         (0..n as u32)
