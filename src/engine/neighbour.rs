@@ -173,7 +173,7 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub(super) reorder: ReorderScratch,
     pub rebuilds: u64,
     /// Rows, neighbours and history of the second thread's half in a two-thread rebuild.
-    scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
+    pub(super) scratch_b: (Vec<u32>, Vec<u32>, Vec<H>),
     /// Run the distance test with this kernel's instructions ([`super::avx512_scan`],
     /// [`super::avx2_scan`]; `Scalar`: the scalar loop) where no pair is filtered out; the
     /// caller checked that the CPU has them. The list is the same either way.
@@ -749,6 +749,10 @@ mod tests {
         let mut l = NeighbourList::<u64>::new(skin);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
         l.rebuild(&mut p, &[true; 3000], None);
+        // the same rebuilds on two threads give the same list
+        let team = Team::new().unwrap();
+        let (mut p2, mut l2) = (p.clone(), NeighbourList::<u64>::new(skin));
+        l2.rebuild(&mut p2, &[true; 3000], Some((&team, 1100)));
         let code = |p: &Particles, i: usize, j: usize| {
             p.id[i].min(p.id[j]) * 100_000 + p.id[i].max(p.id[j])
         };
@@ -779,7 +783,15 @@ mod tests {
                 keep[k] = false;
             }
             let partial_before = l.partial_rebuild_count();
+            l2.hist.clone_from(&l.hist);
+            p2.pos.clone_from(&p.pos);
             l.rebuild(&mut p, &keep, None);
+            l2.rebuild(&mut p2, &keep, Some((&team, 1100)));
+            assert_eq!(
+                (&l.row, &l.nbr, &l.hist, &l.owner),
+                (&l2.row, &l2.nbr, &l2.hist, &l2.owner)
+            );
+            assert_eq!(l2.partial_rebuild_count(), partial_before + 1);
             assert_eq!(
                 l.partial_rebuild_count(),
                 partial_before + 1,

@@ -26,7 +26,7 @@
 //! part. Results move by round-off against full rebuilds only (the force sums' order follows
 //! the particle order and the rows).
 
-use super::neighbour::NeighbourList;
+use super::neighbour::{CellGrid, NeighbourList};
 use super::particles::Particles;
 use super::team::Team;
 use glam::DVec3;
@@ -49,18 +49,29 @@ pub struct PartialScratch {
     by_cell: Vec<u32>,
     all_kept: Vec<bool>,
     refs: Vec<DVec3>,
-    /// The movers' rows (all j > the mover): `mover_nbr[mover_row[k]..mover_row[k + 1]]` for
-    /// the k-th mover.
-    mover_row: Vec<u32>,
-    mover_nbr: Vec<u32>,
-    /// Pairs (i, m) with a non-mover i < mover m, found from the mover, then sorted by i.
-    found: Vec<(u32, u32)>,
+    /// Mover flag per particle, indexed as after the rebuild.
+    moved_new: Vec<bool>,
+    /// The movers' scan of the first and the second range of particles (on two threads).
+    scans: [MoverRows; 2],
     extra_start: Vec<u32>,
     extra: Vec<u32>,
+    /// The owners of the second range's entries (two threads).
+    owner_b: Vec<u32>,
     /// Partial rebuilds since the last full one.
     pub since_full: u32,
     /// Partial rebuilds in all.
     pub count: u64,
+}
+
+/// What the movers' scan of a range of particles finds.
+#[derive(Debug, Default)]
+struct MoverRows {
+    /// The movers' rows (all j > the mover): `nbr[row[k]..row[k + 1]]` for the range's k-th
+    /// mover.
+    row: Vec<u32>,
+    nbr: Vec<u32>,
+    /// Pairs (i, m) of a non-mover i < mover m, found from the mover, in increasing m.
+    found: Vec<(u32, u32)>,
 }
 
 impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
@@ -118,123 +129,236 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
                 .push(if s.moved[o] { *x } else { self.pos_at_build[o] });
         }
         std::mem::swap(&mut self.pos_at_build, &mut s.refs);
-        let refs = &self.pos_at_build;
-        let moved = |i: usize| s.moved[self.order[i] as usize];
+        s.moved_new.clear();
+        s.moved_new
+            .extend(self.order.iter().map(|&o| s.moved[o as usize]));
 
         // the movers' pairs, from a grid of the references
         s.all_kept.clear();
         s.all_kept.resize(n, true);
         let min_cell = 2.0 * p.max_radius() + self.skin;
-        self.grid.bin(refs, &s.all_kept, min_cell, &mut s.by_cell);
-        let g = &self.grid;
-        s.mover_row.clear();
-        s.mover_row.push(0);
-        s.mover_nbr.clear();
-        s.found.clear();
-        for m in 0..n {
-            if !moved(m) {
-                continue;
-            }
-            let (xm, rm) = (refs[m], p.radius[m] + self.skin);
-            let c = g.cell_coords(m);
-            let row_start = s.mover_nbr.len();
-            for z in c[2].saturating_sub(1)..(c[2] + 2).min(g.dims[2]) {
-                for y in c[1].saturating_sub(1)..(c[1] + 2).min(g.dims[1]) {
-                    let a = g.index([c[0].saturating_sub(1), y, z]);
-                    let b = g.index([(c[0] + 1).min(g.dims[0] - 1), y, z]);
-                    let cells = &s.by_cell[g.start[a] as usize..g.start[b + 1] as usize];
-                    for &j in cells {
-                        let ju = j as usize;
-                        let cut = rm + p.radius[ju];
-                        if ju == m || (xm - refs[ju]).length_squared() >= cut * cut {
-                            continue;
-                        }
-                        if ju > m {
-                            s.mover_nbr.push(j);
-                        } else if !moved(ju) {
-                            s.found.push((j, m as u32));
-                        }
-                    }
-                }
-            }
-            s.mover_nbr[row_start..].sort_unstable();
-            s.mover_row.push(s.mover_nbr.len() as u32);
+        self.grid
+            .bin(&self.pos_at_build, &s.all_kept, min_cell, &mut s.by_cell);
+        std::mem::swap(&mut self.row, &mut self.old_row);
+        std::mem::swap(&mut self.nbr, &mut self.old_nbr);
+        std::mem::swap(&mut self.hist, &mut self.old_hist);
+        let scan = PartialScan {
+            refs: &self.pos_at_build,
+            radius: &p.radius,
+            skin: self.skin,
+            grid: &self.grid,
+            by_cell: &s.by_cell,
+            moved_old: &s.moved,
+            moved: &s.moved_new,
+            order: &self.order,
+            new_of_old: (n < n_old).then_some(&s.new_of_old[..]),
+            old_row: &self.old_row,
+            old_nbr: &self.old_nbr,
+            old_hist: &self.old_hist,
+        };
+        let split = team.map_or(n, |(_, m)| m.min(n));
+        let [scan_a, scan_b] = &mut s.scans;
+        match team {
+            None => scan.movers(0..n, scan_a),
+            Some((team, _)) => team.join(
+                || scan.movers(0..split, scan_a),
+                || scan.movers(split..n, scan_b),
+            ),
         }
-        // the non-movers' new pairs by row; the movers came in increasing order, and the
+        let second: &[(u32, u32)] = if team.is_some() { &scan_b.found } else { &[] };
+        // the non-movers' new pairs by row: the movers came in increasing order, and the
         // counting sort is stable, so each row's are sorted
         s.extra_start.clear();
         s.extra_start.resize(n + 2, 0);
-        for &(i, _) in &s.found {
+        for &(i, _) in scan_a.found.iter().chain(second) {
             s.extra_start[i as usize + 2] += 1;
         }
         for i in 1..=n {
             s.extra_start[i + 1] += s.extra_start[i];
         }
         s.extra.clear();
-        s.extra.resize(s.found.len(), 0);
-        for &(i, m) in &s.found {
+        s.extra.resize(s.extra_start[n + 1] as usize, 0);
+        for &(i, m) in scan_a.found.iter().chain(second) {
             let slot = &mut s.extra_start[i as usize + 1];
             s.extra[*slot as usize] = m;
             *slot += 1;
         }
+        let extra = Extra {
+            start: &s.extra_start,
+            pairs: &s.extra,
+        };
 
-        // the new rows: a mover's from its scan, a non-mover's the old row without the movers
-        // merged with its new pairs; histories carried over by walking the old row alongside
-        std::mem::swap(&mut self.row, &mut self.old_row);
-        std::mem::swap(&mut self.nbr, &mut self.old_nbr);
-        std::mem::swap(&mut self.hist, &mut self.old_hist);
         self.row.clear();
         self.nbr.clear();
         self.hist.clear();
-        self.row.push(0);
         self.owner.clear();
+        self.row.push(0);
+        let (row, nbr, hist, owner) = (
+            &mut self.row,
+            &mut self.nbr,
+            &mut self.hist,
+            &mut self.owner,
+        );
+        let Some((team, _)) = team else {
+            scan.rows(0..n, scan_a, &extra, (row, nbr, hist, owner));
+            return true;
+        };
+        let b = &mut self.scratch_b;
+        b.0.clear();
+        b.0.push(0);
+        b.1.clear();
+        b.2.clear();
+        s.owner_b.clear();
+        let out_b = (&mut b.0, &mut b.1, &mut b.2, &mut s.owner_b);
+        let scan = &scan;
+        let extra = &extra;
+        team.join(
+            || scan.rows(0..split, scan_a, extra, (row, nbr, hist, owner)),
+            || scan.rows(split..n, scan_b, extra, out_b),
+        );
+        // the second range's rows appended, their offsets shifted
+        let shift = nbr.len() as u32;
+        row.extend(b.0[1..].iter().map(|r| r + shift));
+        let nb = b.1.len();
+        hist.reserve(nb);
+        let hist_b = &mut hist.spare_capacity_mut()[..nb];
+        team.join(
+            || {
+                nbr.extend_from_slice(&b.1);
+                owner.extend_from_slice(&s.owner_b);
+            },
+            || {
+                for (d, h) in hist_b.iter_mut().zip(&b.2) {
+                    d.write(*h);
+                }
+            },
+        );
+        // SAFETY: the nb slots past the first range's entries were written just above
+        unsafe { hist.set_len(hist.len() + nb) };
+        true
+    }
+}
+
+/// The non-movers' new pairs with movers, by row: those of row i are
+/// `pairs[start[i]..start[i + 1]]`, sorted.
+struct Extra<'a> {
+    start: &'a [u32],
+    pairs: &'a [u32],
+}
+
+/// What the two parts of a partial rebuild read.
+struct PartialScan<'a, H> {
+    /// The references after the rebuild.
+    refs: &'a [DVec3],
+    radius: &'a [f64],
+    skin: f64,
+    /// The grid of `refs`, and the particles sorted by its cells.
+    grid: &'a CellGrid,
+    by_cell: &'a [u32],
+    /// Mover flags indexed as before and as after the rebuild.
+    moved_old: &'a [bool],
+    moved: &'a [bool],
+    order: &'a [u32],
+    /// New index of each old one where particles were dropped (`u32::MAX`: dropped).
+    new_of_old: Option<&'a [u32]>,
+    old_row: &'a [u32],
+    old_nbr: &'a [u32],
+    old_hist: &'a [H],
+}
+
+impl<H: Copy + Default> PartialScan<'_, H> {
+    /// The pairs of the movers in `range` with every sphere whose reference is within
+    /// r_i + r_j + skin of theirs (all 27 cells around: both halves of the list).
+    fn movers(&self, range: std::ops::Range<usize>, out: &mut MoverRows) {
+        let (g, refs) = (self.grid, self.refs);
+        out.row.clear();
+        out.row.push(0);
+        out.nbr.clear();
+        out.found.clear();
+        for m in range {
+            if !self.moved[m] {
+                continue;
+            }
+            let (xm, rm) = (refs[m], self.radius[m] + self.skin);
+            let c = g.cell_coords(m);
+            let row_start = out.nbr.len();
+            for z in c[2].saturating_sub(1)..(c[2] + 2).min(g.dims[2]) {
+                for y in c[1].saturating_sub(1)..(c[1] + 2).min(g.dims[1]) {
+                    let a = g.index([c[0].saturating_sub(1), y, z]);
+                    let b = g.index([(c[0] + 1).min(g.dims[0] - 1), y, z]);
+                    for &j in &self.by_cell[g.start[a] as usize..g.start[b + 1] as usize] {
+                        let ju = j as usize;
+                        let cut = rm + self.radius[ju];
+                        if ju == m || (xm - refs[ju]).length_squared() >= cut * cut {
+                            continue;
+                        }
+                        if ju > m {
+                            out.nbr.push(j);
+                        } else if !self.moved[ju] {
+                            out.found.push((j, m as u32));
+                        }
+                    }
+                }
+            }
+            out.nbr[row_start..].sort_unstable();
+            out.row.push(out.nbr.len() as u32);
+        }
+    }
+
+    /// Appends the rows of `range` (whose movers' scan is `movers`) to `out` (row ends, entries,
+    /// histories, owners). A row is the sorted merge of its fresh pairs (a mover's scan, or a
+    /// non-mover's new pairs with movers) and, for a non-mover, its old entries with
+    /// non-movers; an old entry's history goes to the new entry of the same pair.
+    #[allow(clippy::type_complexity)]
+    fn rows(
+        &self,
+        range: std::ops::Range<usize>,
+        movers: &MoverRows,
+        extra: &Extra<'_>,
+        out: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<H>, &mut Vec<u32>),
+    ) {
+        let (row, nbr, hist, owner) = out;
         let mut k_mover = 0;
-        let (old_nbr, old_hist) = (&self.old_nbr, &self.old_hist);
-        let dropped = n < n_old;
-        for i in 0..n {
+        for i in range {
             let o = self.order[i] as usize;
             let old = self.old_row[o] as usize..self.old_row[o + 1] as usize;
-            // the new row is a sorted merge of `fresh` (a mover's scan, or a non-mover's new
-            // pairs with movers) and, for a non-mover, its old entries with non-movers; an old
-            // entry's history goes to the new entry of the same pair
-            let fresh = if moved(i) {
-                let (a, b) = (s.mover_row[k_mover], s.mover_row[k_mover + 1]);
+            let fresh = if self.moved[i] {
+                let (a, b) = (movers.row[k_mover], movers.row[k_mover + 1]);
                 k_mover += 1;
-                &s.mover_nbr[a as usize..b as usize]
+                &movers.nbr[a as usize..b as usize]
             } else {
-                &s.extra[s.extra_start[i] as usize..s.extra_start[i + 1] as usize]
+                &extra.pairs[extra.start[i] as usize..extra.start[i + 1] as usize]
             };
-            let keep_old = !moved(i);
+            let keep_old = !self.moved[i];
+            let row_start = nbr.len();
             let mut f = 0;
             for k in old {
-                let oj = old_nbr[k] as usize;
-                let j = if dropped { s.new_of_old[oj] } else { oj as u32 };
+                let oj = self.old_nbr[k] as usize;
+                let j = self.new_of_old.map_or(oj as u32, |m| m[oj]);
                 if j == u32::MAX {
                     continue;
                 }
                 while f < fresh.len() && fresh[f] < j {
-                    self.nbr.push(fresh[f]);
-                    self.hist.push(H::default());
+                    nbr.push(fresh[f]);
+                    hist.push(H::default());
                     f += 1;
                 }
                 if f < fresh.len() && fresh[f] == j {
                     // a pair scanned again that was listed before
-                    self.nbr.push(j);
-                    self.hist.push(old_hist[k]);
+                    nbr.push(j);
+                    hist.push(self.old_hist[k]);
                     f += 1;
-                } else if keep_old && !s.moved[oj] {
-                    self.nbr.push(j);
-                    self.hist.push(old_hist[k]);
+                } else if keep_old && !self.moved_old[oj] {
+                    nbr.push(j);
+                    hist.push(self.old_hist[k]);
                 }
             }
             for &j in &fresh[f..] {
-                self.nbr.push(j);
-                self.hist.push(H::default());
+                nbr.push(j);
+                hist.push(H::default());
             }
-            let row_len = self.nbr.len() - self.owner.len();
-            self.owner.extend(std::iter::repeat_n(i as u32, row_len));
-            self.row.push(self.nbr.len() as u32);
+            owner.extend(std::iter::repeat_n(i as u32, nbr.len() - row_start));
+            row.push(nbr.len() as u32);
         }
-        true
     }
 }
