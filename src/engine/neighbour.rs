@@ -475,7 +475,7 @@ impl<H: Copy + Default, F: PairFilter> RowScan<'_, H, F> {
 /// exists (the caller checked the CPU); false (nothing done) for the scalar kernel and
 /// elsewhere.
 #[inline]
-fn push_row_vector(
+pub(super) fn push_row_vector(
     kernel: PairKernel,
     pi: DVec3,
     ri_skin: f64,
@@ -753,6 +753,16 @@ mod tests {
         let team = Team::new().unwrap();
         let (mut p2, mut l2) = (p.clone(), NeighbourList::<u64>::new(skin));
         l2.rebuild(&mut p2, &[true; 3000], Some((&team, 1100)));
+        // and with the vector distance test for the movers
+        let (mut p3, mut l3) = (p.clone(), NeighbourList::<u64>::new(skin));
+        match [PairKernel::Avx512, PairKernel::Avx2]
+            .into_iter()
+            .find(|k| k.cpu_supports())
+        {
+            Some(k) => l3.vector_scan = k,
+            None => eprintln!("NOT MEASURED: this CPU has no vector distance test"),
+        }
+        l3.rebuild(&mut p3, &[true; 3000], None);
         let code = |p: &Particles, i: usize, j: usize| {
             p.id[i].min(p.id[j]) * 100_000 + p.id[i].max(p.id[j])
         };
@@ -784,13 +794,18 @@ mod tests {
             }
             let partial_before = l.partial_rebuild_count();
             l2.hist.clone_from(&l.hist);
+            l3.hist.clone_from(&l.hist);
             p2.pos.clone_from(&p.pos);
+            p3.pos.clone_from(&p.pos);
             l.rebuild(&mut p, &keep, None);
             l2.rebuild(&mut p2, &keep, Some((&team, 1100)));
-            assert_eq!(
-                (&l.row, &l.nbr, &l.hist, &l.owner),
-                (&l2.row, &l2.nbr, &l2.hist, &l2.owner)
-            );
+            l3.rebuild(&mut p3, &keep, None);
+            for other in [&l2, &l3] {
+                assert_eq!(
+                    (&l.row, &l.nbr, &l.hist, &l.owner),
+                    (&other.row, &other.nbr, &other.hist, &other.owner)
+                );
+            }
             assert_eq!(l2.partial_rebuild_count(), partial_before + 1);
             assert_eq!(
                 l.partial_rebuild_count(),

@@ -26,7 +26,8 @@
 //! part. Results move by round-off against full rebuilds only (the force sums' order follows
 //! the particle order and the rows).
 
-use super::neighbour::{CellGrid, NeighbourList};
+use super::kernel::PairKernel;
+use super::neighbour::{push_row_vector, CellGrid, NeighbourList};
 use super::particles::Particles;
 use super::team::Team;
 use glam::DVec3;
@@ -47,6 +48,9 @@ pub struct PartialScratch {
     new_of_old: Vec<u32>,
     /// Particles sorted by cell (the grid's `start` indexes it).
     by_cell: Vec<u32>,
+    /// x, y, z of the references and the radii in the order of `by_cell`, for the vector
+    /// distance test (filled only for it).
+    sorted: [Vec<f64>; 4],
     all_kept: Vec<bool>,
     refs: Vec<DVec3>,
     /// Mover flag per particle, indexed as after the rebuild.
@@ -72,6 +76,8 @@ struct MoverRows {
     nbr: Vec<u32>,
     /// Pairs (i, m) of a non-mover i < mover m, found from the mover, in increasing m.
     found: Vec<(u32, u32)>,
+    /// The vector distance test's hits for one mover (positions in the cell order).
+    hits: Vec<u32>,
 }
 
 impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
@@ -139,10 +145,23 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let min_cell = 2.0 * p.max_radius() + self.skin;
         self.grid
             .bin(&self.pos_at_build, &s.all_kept, min_cell, &mut s.by_cell);
+        let vector = self.vector_scan;
+        for (a, v) in s.sorted.iter_mut().enumerate() {
+            v.clear();
+            if vector != PairKernel::Scalar {
+                v.extend(s.by_cell.iter().map(|&j| match a {
+                    3 => p.radius[j as usize],
+                    _ => self.pos_at_build[j as usize][a],
+                }));
+            }
+        }
         std::mem::swap(&mut self.row, &mut self.old_row);
         std::mem::swap(&mut self.nbr, &mut self.old_nbr);
         std::mem::swap(&mut self.hist, &mut self.old_hist);
+        let [sx, sy, sz, sr] = &s.sorted;
         let scan = PartialScan {
+            sorted: (vector != PairKernel::Scalar).then_some(([&sx[..], sy, sz], &sr[..])),
+            vector,
             refs: &self.pos_at_build,
             radius: &p.radius,
             skin: self.skin,
@@ -255,6 +274,10 @@ struct PartialScan<'a, H> {
     /// The grid of `refs`, and the particles sorted by its cells.
     grid: &'a CellGrid,
     by_cell: &'a [u32],
+    /// The references' x, y, z and the radii in the order of `by_cell`, for the distance test
+    /// of `vector` (the caller checked the CPU); `None`: the scalar loop.
+    sorted: Option<([&'a [f64]; 3], &'a [f64])>,
+    vector: PairKernel,
     /// Mover flags indexed as before and as after the rebuild.
     moved_old: &'a [bool],
     moved: &'a [bool],
@@ -282,20 +305,43 @@ impl<H: Copy + Default> PartialScan<'_, H> {
             let (xm, rm) = (refs[m], self.radius[m] + self.skin);
             let c = g.cell_coords(m);
             let row_start = out.nbr.len();
+            let mut strips = [(0usize, 0usize); 9];
+            let mut n_strips = 0;
             for z in c[2].saturating_sub(1)..(c[2] + 2).min(g.dims[2]) {
                 for y in c[1].saturating_sub(1)..(c[1] + 2).min(g.dims[1]) {
                     let a = g.index([c[0].saturating_sub(1), y, z]);
                     let b = g.index([(c[0] + 1).min(g.dims[0] - 1), y, z]);
-                    for &j in &self.by_cell[g.start[a] as usize..g.start[b + 1] as usize] {
-                        let ju = j as usize;
-                        let cut = rm + self.radius[ju];
-                        if ju == m || (xm - refs[ju]).length_squared() >= cut * cut {
-                            continue;
-                        }
-                        if ju > m {
-                            out.nbr.push(j);
-                        } else if !self.moved[ju] {
-                            out.found.push((j, m as u32));
+                    strips[n_strips] = (g.start[a] as usize, g.start[b + 1] as usize);
+                    n_strips += 1;
+                }
+            }
+            let strips = &strips[..n_strips];
+            let mut keep = |j: u32| {
+                let ju = j as usize;
+                if ju > m {
+                    out.nbr.push(j);
+                } else if ju < m && !self.moved[ju] {
+                    out.found.push((j, m as u32));
+                }
+            };
+            // the vector test computes the scalar one's quantities with the same operations
+            // (`avx2_scan`), so the hits are the same
+            out.hits.clear();
+            match self.sorted {
+                Some((pos, radius))
+                    if push_row_vector(self.vector, xm, rm, strips, pos, radius, &mut out.hits) =>
+                {
+                    for &k in &out.hits {
+                        keep(self.by_cell[k as usize]);
+                    }
+                }
+                _ => {
+                    for &(a, b) in strips {
+                        for &j in &self.by_cell[a..b] {
+                            let cut = rm + self.radius[j as usize];
+                            if (xm - refs[j as usize]).length_squared() < cut * cut {
+                                keep(j);
+                            }
                         }
                     }
                 }
