@@ -330,6 +330,7 @@ pub fn peer_summary(
                 0.0
             },
             neighbour_rebuilds: 0,
+            partial_neighbour_rebuilds: 0,
             // the peer's CPU time was split between its phases in proportion to wall time
             cpu_time_s: if d.cost.wall_time_s > 0.0 {
                 d.cost.cpu_time_s * settle_wall / d.cost.wall_time_s

@@ -54,6 +54,10 @@ pub struct PhaseCost {
     /// Neighbour-list rebuilds in the phase (native engine; 0 when not known).
     #[serde(default)]
     pub neighbour_rebuilds: u64,
+    /// How many of them were partial (only the pairs of the spheres that moved scanned again;
+    /// native engine; 0 when not known).
+    #[serde(default)]
+    pub partial_neighbour_rebuilds: u64,
     /// CPU time of the phase (s): the engine thread's for native, the peer process's for peers
     /// (0 when not measured). Unlike wall time it does not grow when other jobs share the
     /// machine, so costs compare across runs.

@@ -66,6 +66,7 @@ pub fn run_from_exits(
             wall_time_s: 0.5 * wall_time_s,
             particle_steps_per_s: exits.len() as f64 * (steps / 2) as f64 / (0.5 * wall_time_s),
             neighbour_rebuilds: 0,
+            partial_neighbour_rebuilds: 0,
             cpu_time_s: 0.0,
         }),
         discharge: PhaseCost {
@@ -73,6 +74,7 @@ pub fn run_from_exits(
             wall_time_s,
             particle_steps_per_s: exits.len() as f64 * steps as f64 / wall_time_s,
             neighbour_rebuilds: 0,
+            partial_neighbour_rebuilds: 0,
             cpu_time_s: 0.0,
         },
         threads: 1,

@@ -141,7 +141,8 @@ pub fn build_world_with<M: ContactLaw>(
     Ok(world)
 }
 
-fn cost(steps: u64, particle_steps: f64, wall: f64, rebuilds: u64, cpu: f64) -> PhaseCost {
+/// `rebuilds`: (all, partial) neighbour-list rebuilds of the phase.
+fn cost(steps: u64, particle_steps: f64, wall: f64, rebuilds: (u64, u64), cpu: f64) -> PhaseCost {
     PhaseCost {
         cpu_time_s: cpu,
         steps,
@@ -151,7 +152,8 @@ fn cost(steps: u64, particle_steps: f64, wall: f64, rebuilds: u64, cpu: f64) -> 
         } else {
             0.0
         },
-        neighbour_rebuilds: rebuilds,
+        neighbour_rebuilds: rebuilds.0,
+        partial_neighbour_rebuilds: rebuilds.1,
     }
 }
 
@@ -164,7 +166,7 @@ pub fn settle<M: ContactLaw>(
     vtk: &mut Option<VtkSeries>,
 ) -> Result<PhaseCost> {
     let mut dog = Watchdog::new(&setup.scene.watchdog, world);
-    let rebuilds0 = world.nlist.rebuilds;
+    let rebuilds0 = (world.nlist.rebuilds, world.nlist.partial_rebuild_count());
     let steps = (duration / world.dt).round() as u64;
     let mut progress = Progress::new("settle", duration, opts.quiet);
     let start = Instant::now();
@@ -193,7 +195,10 @@ pub fn settle<M: ContactLaw>(
         steps,
         particle_steps,
         start.elapsed().as_secs_f64(),
-        world.nlist.rebuilds - rebuilds0,
+        (
+            world.nlist.rebuilds - rebuilds0.0,
+            world.nlist.partial_rebuild_count() - rebuilds0.1,
+        ),
         thread_cpu_time() - cpu0,
     ))
 }
@@ -215,7 +220,7 @@ pub fn discharge<M: ContactLaw>(
     let mut reformer = crate::aging::apply::Reformer::new(setup)?;
     let t0 = world.time;
     let steps0 = world.steps;
-    let rebuilds0 = world.nlist.rebuilds;
+    let rebuilds0 = (world.nlist.rebuilds, world.nlist.partial_rebuild_count());
     let exits_before = world.exits.len();
     let mut dog = Watchdog::new(&setup.scene.watchdog, world);
     let ts = &setup.scene.time;
@@ -284,7 +289,10 @@ pub fn discharge<M: ContactLaw>(
             steps,
             particle_steps,
             start.elapsed().as_secs_f64(),
-            world.nlist.rebuilds - rebuilds0,
+            (
+                world.nlist.rebuilds - rebuilds0.0,
+                world.nlist.partial_rebuild_count() - rebuilds0.1,
+            ),
             thread_cpu_time() - cpu0,
         ),
     })

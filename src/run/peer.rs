@@ -158,6 +158,7 @@ pub fn run_deck(
             0.0
         },
         neighbour_rebuilds: 0,
+        partial_neighbour_rebuilds: 0,
         cpu_time_s: cpu_discharge,
     };
     let run = DischargeRun {
