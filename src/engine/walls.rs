@@ -648,6 +648,25 @@ mod tests {
             .collect()
     }
 
+    /// The wall contacts of spheres of radius R at `at` from the rows of `w`: sphere, face
+    /// group key, and the overlap's and the normal's bits.
+    fn contacts_at(w: &mut WallSet<()>, at: &[DVec3]) -> Vec<(usize, u32, u64, [u64; 3])> {
+        w.begin_pass();
+        let (geom, mut pass) = w.pass();
+        let mut got = Vec::new();
+        for (i, p) in at.iter().enumerate() {
+            pass.for_each_contact(&geom, i, *p, R, |t, _| {
+                got.push((
+                    i,
+                    t.key,
+                    t.overlap.to_bits(),
+                    t.normal.to_array().map(f64::to_bits),
+                ))
+            });
+        }
+        got
+    }
+
     /// A row carried over at a rebuild (its sphere moved less than skin/2 since the row was
     /// built) gives, until the next rebuild, the contacts of a row queried afresh, bit for
     /// bit, through a re-ordering that drops a particle; a row whose sphere moved more is
@@ -684,23 +703,10 @@ mod tests {
             .iter()
             .map(|p| towards_the_walls(*p, 0.499 * SKIN, &meshes))
             .collect();
-        let contacts = |w: &mut WallSet<()>| {
-            w.begin_pass();
-            let (geom, mut pass) = w.pass();
-            let mut got = Vec::new();
-            for (i, p) in later.iter().enumerate() {
-                pass.for_each_contact(&geom, i, *p, R, |t, _| {
-                    got.push((
-                        i,
-                        t.key,
-                        t.overlap.to_bits(),
-                        t.normal.to_array().map(f64::to_bits),
-                    ))
-                });
-            }
-            got
-        };
-        let (a, b) = (contacts(&mut walls), contacts(&mut fresh));
+        let (a, b) = (
+            contacts_at(&mut walls, &later),
+            contacts_at(&mut fresh, &later),
+        );
         assert!(a.len() > 500, "only {} contacts", a.len());
         assert_eq!(a, b);
         // the gate opened: nothing is carried at the next rebuild
@@ -747,18 +753,10 @@ mod tests {
             .iter()
             .map(|r| towards_the_walls(*r, 0.499 * SKIN, &meshes))
             .collect();
-        let contacts = |w: &mut WallSet<()>| {
-            w.begin_pass();
-            let (geom, mut pass) = w.pass();
-            let mut got = Vec::new();
-            for (i, p) in later.iter().enumerate() {
-                pass.for_each_contact(&geom, i, *p, R, |t, _| {
-                    got.push((i, t.key, t.overlap.to_bits()))
-                });
-            }
-            got
-        };
-        let (a, b) = (contacts(&mut walls), contacts(&mut fresh));
+        let (a, b) = (
+            contacts_at(&mut walls, &later),
+            contacts_at(&mut fresh, &later),
+        );
         assert!(a.len() > 500, "only {} contacts", a.len());
         assert_eq!(a, b);
     }
