@@ -650,6 +650,23 @@ mod tests {
 
     /// The wall contacts of spheres of radius R at `at` from the rows of `w`: sphere, face
     /// group key, and the overlap's and the normal's bits.
+    /// The contacts from the rows of `walls` of spheres at `later` are those (more than 500)
+    /// from rows built afresh at `now`, bit for bit.
+    fn assert_fresh_contacts(
+        walls: &mut WallSet<()>,
+        meshes: &[TriMesh],
+        now: &[DVec3],
+        later: &[DVec3],
+    ) {
+        let n = now.len();
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let mut fresh = funnel_walls(meshes);
+        fresh.rebuild(now, &vec![R; n], now, SKIN, &identity, n);
+        let (a, b) = (contacts_at(walls, later), contacts_at(&mut fresh, later));
+        assert!(a.len() > 500, "only {} contacts", a.len());
+        assert_eq!(a, b);
+    }
+
     fn contacts_at(w: &mut WallSet<()>, at: &[DVec3]) -> Vec<(usize, u32, u64, [u64; 3])> {
         w.begin_pass();
         let (geom, mut pass) = w.pass();
@@ -696,19 +713,12 @@ mod tests {
         walls.rebuild(&now, &radius, &now, SKIN, &order, n);
         let carried = order.iter().filter(|&&o| o % 2 == 0).count();
         assert_eq!(walls.rows_carried(), carried);
-        let mut fresh = funnel_walls(&meshes);
-        fresh.rebuild(&now, &radius, &now, SKIN, &identity[..now.len()], now.len());
         // until the next rebuild each sphere moves up to skin/2 more, towards the walls
         let later: Vec<DVec3> = now
             .iter()
             .map(|p| towards_the_walls(*p, 0.499 * SKIN, &meshes))
             .collect();
-        let (a, b) = (
-            contacts_at(&mut walls, &later),
-            contacts_at(&mut fresh, &later),
-        );
-        assert!(a.len() > 500, "only {} contacts", a.len());
-        assert_eq!(a, b);
+        assert_fresh_contacts(&mut walls, &meshes, &now, &later);
         // the gate opened: nothing is carried at the next rebuild
         assert!(walls.open_gate());
         walls.rebuild(
@@ -747,18 +757,11 @@ mod tests {
             .collect();
         walls.rebuild(&now, &radius, &refs, SKIN, &identity, n);
         assert_eq!(walls.rows_carried(), n / 2);
-        let mut fresh = funnel_walls(&meshes);
-        fresh.rebuild(&now, &radius, &now, SKIN, &identity, n);
         let later: Vec<DVec3> = refs
             .iter()
             .map(|r| towards_the_walls(*r, 0.499 * SKIN, &meshes))
             .collect();
-        let (a, b) = (
-            contacts_at(&mut walls, &later),
-            contacts_at(&mut fresh, &later),
-        );
-        assert!(a.len() > 500, "only {} contacts", a.len());
-        assert_eq!(a, b);
+        assert_fresh_contacts(&mut walls, &meshes, &now, &later);
     }
 
     fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {
