@@ -679,8 +679,8 @@ mod tests {
             NeighbourList::<u64>::new(skin),
         );
         l2.vector_scan = kernel;
-        // full rebuilds, whose lists are those of the positions now (the partial rebuild's
-        // scan is scalar)
+        // full rebuilds, whose lists are those of the positions now (partial ones with the
+        // vector test: `a_partial_rebuild_lists_the_pairs_of_the_references`)
         l1.partial_rebuilds = false;
         l2.partial_rebuilds = false;
         let keep = vec![true; 1500];

@@ -7,9 +7,9 @@
 //!
 //!   |x_ref,i − x_ref,j| < r_i + r_j + s,
 //!
-//! and a rebuild is due as soon as some sphere is s/2 or more from its own reference. Between
-//! rebuilds every pair that touches is therefore listed:
-//! |x_i − x_j| ≥ |x_ref,i − x_ref,j| − |x_i − x_ref,i| − |x_j − x_ref,j| > r_i + r_j.
+//! and a rebuild is due as soon as some sphere is more than s/2 from its own reference. Between
+//! rebuilds every pair that overlaps is therefore listed (a pair not listed is apart):
+//! |x_i − x_j| ≥ |x_ref,i − x_ref,j| − |x_i − x_ref,i| − |x_j − x_ref,j| ≥ r_i + r_j.
 //! A full rebuild ([`NeighbourList::rebuild_filtered`]) sets every reference to the present
 //! position. A partial one resets only the *movers*, the spheres more than [`MOVER_DISTANCE`]
 //! skins from their reference, and scans only the pairs with a mover; a pair of two
