@@ -302,12 +302,12 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             filter,
             vector,
         };
+        let m = team.map_or(n, |(_, split)| split.min(n));
         match team {
             None => scan.rows(0..n, &mut self.row, &mut self.nbr, &mut self.hist),
-            Some((team, split)) => {
+            Some((team, _)) => {
                 // performance issue: the two ranges' rows are scanned at once, the second
                 // into scratch rows that are appended (offsets shifted) afterwards
-                let m = split.min(n);
                 let b = &mut self.scratch_b;
                 b.0.clear();
                 b.0.push(0);
@@ -320,47 +320,56 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
                     || scan.rows(0..m, row, nbr, hist),
                     || scan.rows(m..n, rb, nb, hb),
                 );
-                // the second range's entries are copied into the list by the worker (see
-                // split_fill) while this thread lists the first range's owners
-                let (na, nb) = (self.nbr.len(), b.1.len());
-                let shift = na as u32;
-                self.row.extend(b.0[1..].iter().map(|r| r + shift));
-                self.nbr.reserve(nb);
-                self.hist.reserve(nb);
-                self.owner.clear();
-                self.owner.reserve(na + nb);
-                let (own_a, own_b) = self.owner.spare_capacity_mut()[..na + nb].split_at_mut(na);
-                let nbr_b = &mut self.nbr.spare_capacity_mut()[..nb];
-                let hist_b = &mut self.hist.spare_capacity_mut()[..nb];
-                let row = &self.row[..];
-                team.join(
-                    || owners(own_a, &row[..=m], 0),
-                    || {
-                        owners(own_b, &row[m..], m);
-                        for (d, s) in nbr_b.iter_mut().zip(&b.1) {
-                            d.write(*s);
-                        }
-                        for (d, s) in hist_b.iter_mut().zip(&b.2) {
-                            d.write(*s);
-                        }
-                    },
-                );
-                // SAFETY: all na + nb owner slots (the two parts) and the nb appended entries
-                // of nbr and hist were written just above
-                unsafe {
-                    self.owner.set_len(na + nb);
-                    self.nbr.set_len(na + nb);
-                    self.hist.set_len(na + nb);
-                }
-                return &self.order;
             }
         }
-        self.owner.clear();
-        for (i, w) in self.row.windows(2).enumerate() {
-            self.owner
-                .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
-        }
+        self.finish_rows(team.map(|(t, _)| t), m);
         &self.order
+    }
+
+    /// Completes a rebuild's rows: with a `team`, appends the second range's (the rows of
+    /// particles `m..`, in `scratch_b`, offsets shifted), and lists the owner of every entry.
+    pub(super) fn finish_rows(&mut self, team: Option<&Team>, m: usize) {
+        let Some(team) = team else {
+            self.owner.clear();
+            for (i, w) in self.row.windows(2).enumerate() {
+                self.owner
+                    .extend(std::iter::repeat_n(i as u32, (w[1] - w[0]) as usize));
+            }
+            return;
+        };
+        let b = &self.scratch_b;
+        // the second range's entries are copied into the list by the worker (see
+        // split_fill) while this thread lists the first range's owners
+        let (na, nb) = (self.nbr.len(), b.1.len());
+        let shift = na as u32;
+        self.row.extend(b.0[1..].iter().map(|r| r + shift));
+        self.nbr.reserve(nb);
+        self.hist.reserve(nb);
+        self.owner.clear();
+        self.owner.reserve(na + nb);
+        let (own_a, own_b) = self.owner.spare_capacity_mut()[..na + nb].split_at_mut(na);
+        let nbr_b = &mut self.nbr.spare_capacity_mut()[..nb];
+        let hist_b = &mut self.hist.spare_capacity_mut()[..nb];
+        let row = &self.row[..];
+        team.join(
+            || owners(own_a, &row[..=m], 0),
+            || {
+                owners(own_b, &row[m..], m);
+                for (d, s) in nbr_b.iter_mut().zip(&b.1) {
+                    d.write(*s);
+                }
+                for (d, s) in hist_b.iter_mut().zip(&b.2) {
+                    d.write(*s);
+                }
+            },
+        );
+        // SAFETY: all na + nb owner slots (the two parts) and the nb appended entries of nbr
+        // and hist were written just above
+        unsafe {
+            self.owner.set_len(na + nb);
+            self.nbr.set_len(na + nb);
+            self.hist.set_len(na + nb);
+        }
     }
 
     pub fn pairs(&self) -> usize {

@@ -59,8 +59,6 @@ pub struct PartialScratch {
     scans: [MoverRows; 2],
     extra_start: Vec<u32>,
     extra: Vec<u32>,
-    /// The owners of the second range's entries (two threads).
-    owner_b: Vec<u32>,
     /// Partial rebuilds since the last full one.
     pub since_full: u32,
     /// Partial rebuilds in all.
@@ -210,50 +208,25 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.row.clear();
         self.nbr.clear();
         self.hist.clear();
-        self.owner.clear();
         self.row.push(0);
-        let (row, nbr, hist, owner) = (
-            &mut self.row,
-            &mut self.nbr,
-            &mut self.hist,
-            &mut self.owner,
-        );
-        let Some((team, _)) = team else {
-            scan.rows(0..n, scan_a, &extra, (row, nbr, hist, owner));
-            return true;
-        };
-        let b = &mut self.scratch_b;
-        b.0.clear();
-        b.0.push(0);
-        b.1.clear();
-        b.2.clear();
-        s.owner_b.clear();
-        let out_b = (&mut b.0, &mut b.1, &mut b.2, &mut s.owner_b);
-        let scan = &scan;
-        let extra = &extra;
-        team.join(
-            || scan.rows(0..split, scan_a, extra, (row, nbr, hist, owner)),
-            || scan.rows(split..n, scan_b, extra, out_b),
-        );
-        // the second range's rows appended, their offsets shifted
-        let shift = nbr.len() as u32;
-        row.extend(b.0[1..].iter().map(|r| r + shift));
-        let nb = b.1.len();
-        hist.reserve(nb);
-        let hist_b = &mut hist.spare_capacity_mut()[..nb];
-        team.join(
-            || {
-                nbr.extend_from_slice(&b.1);
-                owner.extend_from_slice(&s.owner_b);
-            },
-            || {
-                for (d, h) in hist_b.iter_mut().zip(&b.2) {
-                    d.write(*h);
-                }
-            },
-        );
-        // SAFETY: the nb slots past the first range's entries were written just above
-        unsafe { hist.set_len(hist.len() + nb) };
+        let (row, nbr, hist) = (&mut self.row, &mut self.nbr, &mut self.hist);
+        match team {
+            None => scan.rows(0..n, scan_a, &extra, (row, nbr, hist)),
+            Some((team, _)) => {
+                let b = &mut self.scratch_b;
+                b.0.clear();
+                b.0.push(0);
+                b.1.clear();
+                b.2.clear();
+                let out_b = (&mut b.0, &mut b.1, &mut b.2);
+                let (scan, extra) = (&scan, &extra);
+                team.join(
+                    || scan.rows(0..split, scan_a, extra, (row, nbr, hist)),
+                    || scan.rows(split..n, scan_b, extra, out_b),
+                );
+            }
+        }
+        self.finish_rows(team.map(|(t, _)| t), split);
         true
     }
 }
@@ -352,18 +325,17 @@ impl<H: Copy + Default> PartialScan<'_, H> {
     }
 
     /// Appends the rows of `range` (whose movers' scan is `movers`) to `out` (row ends, entries,
-    /// histories, owners). A row is the sorted merge of its fresh pairs (a mover's scan, or a
+    /// histories). A row is the sorted merge of its fresh pairs (a mover's scan, or a
     /// non-mover's new pairs with movers) and, for a non-mover, its old entries with
     /// non-movers; an old entry's history goes to the new entry of the same pair.
-    #[allow(clippy::type_complexity)]
     fn rows(
         &self,
         range: std::ops::Range<usize>,
         movers: &MoverRows,
         extra: &Extra<'_>,
-        out: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<H>, &mut Vec<u32>),
+        out: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<H>),
     ) {
-        let (row, nbr, hist, owner) = out;
+        let (row, nbr, hist) = out;
         let mut k_mover = 0;
         for i in range {
             let o = self.order[i] as usize;
@@ -376,7 +348,6 @@ impl<H: Copy + Default> PartialScan<'_, H> {
                 &extra.pairs[extra.start[i] as usize..extra.start[i + 1] as usize]
             };
             let keep_old = !self.moved[i];
-            let row_start = nbr.len();
             let mut f = 0;
             for k in old {
                 let oj = self.old_nbr[k] as usize;
@@ -403,7 +374,6 @@ impl<H: Copy + Default> PartialScan<'_, H> {
                 nbr.push(j);
                 hist.push(H::default());
             }
-            owner.extend(std::iter::repeat_n(i as u32, nbr.len() - row_start));
             row.push(nbr.len() as u32);
         }
     }
