@@ -308,13 +308,8 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             Some((team, _)) => {
                 // performance issue: the two ranges' rows are scanned at once, the second
                 // into scratch rows that are appended (offsets shifted) afterwards
-                let b = &mut self.scratch_b;
-                b.0.clear();
-                b.0.push(0);
-                b.1.clear();
-                b.2.clear();
+                let (rb, nb, hb) = empty_rows(&mut self.scratch_b);
                 let (row, nbr, hist) = (&mut self.row, &mut self.nbr, &mut self.hist);
-                let (rb, nb, hb) = (&mut b.0, &mut b.1, &mut b.2);
                 let scan = &scan;
                 team.join(
                     || scan.rows(0..m, row, nbr, hist),
@@ -375,6 +370,17 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
     pub fn pairs(&self) -> usize {
         self.nbr.len()
     }
+}
+
+/// The rows, entries and histories of `b` emptied (the rows' first offset 0), to be filled.
+pub(super) fn empty_rows<H>(
+    b: &mut (Vec<u32>, Vec<u32>, Vec<H>),
+) -> (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<H>) {
+    b.0.clear();
+    b.0.push(0);
+    b.1.clear();
+    b.2.clear();
+    (&mut b.0, &mut b.1, &mut b.2)
 }
 
 /// The owner (row index) of each entry of `rows` (offsets into the whole list, the first

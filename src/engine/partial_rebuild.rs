@@ -27,7 +27,7 @@
 //! the particle order and the rows).
 
 use super::kernel::PairKernel;
-use super::neighbour::{push_row_vector, CellGrid, NeighbourList};
+use super::neighbour::{empty_rows, push_row_vector, CellGrid, NeighbourList};
 use super::particles::Particles;
 use super::team::Team;
 use glam::DVec3;
@@ -213,12 +213,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         match team {
             None => scan.rows(0..n, scan_a, &extra, (row, nbr, hist)),
             Some((team, _)) => {
-                let b = &mut self.scratch_b;
-                b.0.clear();
-                b.0.push(0);
-                b.1.clear();
-                b.2.clear();
-                let out_b = (&mut b.0, &mut b.1, &mut b.2);
+                let out_b = empty_rows(&mut self.scratch_b);
                 let (scan, extra) = (&scan, &extra);
                 team.join(
                     || scan.rows(0..split, scan_a, extra, (row, nbr, hist)),
