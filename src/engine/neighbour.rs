@@ -179,8 +179,9 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     /// caller checked that the CPU has them. The list is the same either way.
     pub vector_scan: PairKernel,
     /// x, y, z of the re-ordered particles in separate arrays for the vector distance test
-    /// (contiguous loads instead of strided gathers).
-    soa: [Vec<f64>; 3],
+    /// (contiguous loads instead of strided gathers); at a partial rebuild the references' in
+    /// the order of its grid. Read only during a rebuild.
+    pub(super) soa: [Vec<f64>; 3],
     /// Rebuild in part where allowed ([`super::partial_rebuild`]); false: every rebuild full.
     pub partial_rebuilds: bool,
     pub(super) partial: PartialScratch,

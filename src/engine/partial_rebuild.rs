@@ -48,11 +48,10 @@ pub struct PartialScratch {
     new_of_old: Vec<u32>,
     /// Particles sorted by cell (the grid's `start` indexes it).
     by_cell: Vec<u32>,
-    /// x, y, z of the references and the radii in the order of `by_cell`, for the vector
-    /// distance test (filled only for it).
-    sorted: [Vec<f64>; 4],
+    /// The radii in the order of `by_cell`, for the vector distance test (filled only for it;
+    /// the references' x, y, z in that order go to the full rebuild's copy, `soa`).
+    sorted_radius: Vec<f64>,
     all_kept: Vec<bool>,
-    refs: Vec<DVec3>,
     /// Mover flag per particle, indexed as after the rebuild.
     moved_new: Vec<bool>,
     /// The movers' scan of the first and the second range of particles (on two threads).
@@ -125,14 +124,17 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         if n < n_old {
             p.reorder(&self.order, &mut self.reorder, team);
         }
-        // the movers' references are where they are now, the others' stay
-        s.refs.clear();
-        for (x, &o) in p.pos.iter().zip(&self.order) {
+        // the movers' references are where they are now, the others' stay; in place, as
+        // order[k] >= k increases with k, so no reference is read after it was overwritten
+        for (k, (x, &o)) in p.pos.iter().zip(&self.order).enumerate() {
             let o = o as usize;
-            s.refs
-                .push(if s.moved[o] { *x } else { self.pos_at_build[o] });
+            self.pos_at_build[k] = if s.moved[o] {
+                *x
+            } else {
+                self.pos_at_build[o]
+            };
         }
-        std::mem::swap(&mut self.pos_at_build, &mut s.refs);
+        self.pos_at_build.truncate(n);
         s.moved_new.clear();
         s.moved_new
             .extend(self.order.iter().map(|&o| s.moved[o as usize]));
@@ -144,21 +146,25 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.grid
             .bin(&self.pos_at_build, &s.all_kept, min_cell, &mut s.by_cell);
         let vector = self.vector_scan;
-        for (a, v) in s.sorted.iter_mut().enumerate() {
+        let refs = &self.pos_at_build;
+        for (a, v) in self.soa.iter_mut().enumerate() {
             v.clear();
             if vector != PairKernel::Scalar {
-                v.extend(s.by_cell.iter().map(|&j| match a {
-                    3 => p.radius[j as usize],
-                    _ => self.pos_at_build[j as usize][a],
-                }));
+                v.extend(s.by_cell.iter().map(|&j| refs[j as usize][a]));
             }
+        }
+        s.sorted_radius.clear();
+        if vector != PairKernel::Scalar {
+            let r = s.by_cell.iter().map(|&j| p.radius[j as usize]);
+            s.sorted_radius.extend(r);
         }
         std::mem::swap(&mut self.row, &mut self.old_row);
         std::mem::swap(&mut self.nbr, &mut self.old_nbr);
         std::mem::swap(&mut self.hist, &mut self.old_hist);
-        let [sx, sy, sz, sr] = &s.sorted;
+        let [sx, sy, sz] = &self.soa;
         let scan = PartialScan {
-            sorted: (vector != PairKernel::Scalar).then_some(([&sx[..], sy, sz], &sr[..])),
+            sorted: (vector != PairKernel::Scalar)
+                .then_some(([&sx[..], sy, sz], &s.sorted_radius[..])),
             vector,
             refs: &self.pos_at_build,
             radius: &p.radius,
