@@ -128,11 +128,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         // order[k] >= k increases with k, so no reference is read after it was overwritten
         for (k, (x, &o)) in p.pos.iter().zip(&self.order).enumerate() {
             let o = o as usize;
-            self.pos_at_build[k] = if s.moved[o] {
-                *x
-            } else {
-                self.pos_at_build[o]
-            };
+            self.pos_at_build[k] = if s.moved[o] { *x } else { self.pos_at_build[o] };
         }
         self.pos_at_build.truncate(n);
         s.moved_new.clear();
