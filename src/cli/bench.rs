@@ -154,13 +154,21 @@ struct Row {
     round_trip_ns: Option<(f64, f64)>,
 }
 
-/// Peak resident memory of this process (bytes), from /proc/self/status.
 /// Resets the peak resident memory of this process (Linux: `5` into /proc/self/clear_refs), so
-/// that the next [`peak_rss`] covers what runs from now on.
+/// that the next [`peak_rss`] covers what runs from now on. The heap memory that earlier rows'
+/// worlds freed is handed back to the system first (glibc's `malloc_trim`): the allocator
+/// keeps it otherwise, and it counted as resident in every later row (a two-thread row at
+/// 200,000 particles read 1,637 B per particle after the one-thread rows, 1,111 B alone).
 fn reset_peak_rss() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only releases free heap pages; no allocation is live-modified
+    unsafe {
+        libc::malloc_trim(0);
+    }
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
+/// Peak resident memory of this process (bytes), from /proc/self/status.
 fn peak_rss() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let l = s.lines().find(|l| l.starts_with("VmHWM:"))?;
