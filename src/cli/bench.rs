@@ -161,7 +161,7 @@ struct Row {
 /// 200,000 particles read 1,637 B per particle after the one-thread rows, 1,111 B alone).
 fn reset_peak_rss() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: malloc_trim only releases free heap pages; no allocation is live-modified
+    // SAFETY: malloc_trim takes no pointers; it only returns free heap pages to the system
     unsafe {
         libc::malloc_trim(0);
     }
