@@ -80,9 +80,6 @@ pub struct WallSet<H: Copy + Default> {
     new_of_old: Vec<u32>,
 }
 
-/// The plane of triangle `tri` (vertices `abc`) of `m` if the projection of `p` lies more than
-/// `skin` deep inside it: then it stays inside while the centre moves less than a skin, and the
-/// contact is a plane contact. Fresh and carried rows mark their face regions with this alone.
 /// True when a wall candidate row built at `built` still serves, until the next rebuild, a
 /// sphere whose reference position is `x_ref` ([`WallSet::rebuild`]): |x_ref − built| <
 /// skin/2. After a full list rebuild the reference is the centre itself.
@@ -91,6 +88,9 @@ fn carry_row(built: DVec3, x_ref: DVec3, half_skin: f64) -> bool {
     built.distance_squared(x_ref) < half_skin * half_skin
 }
 
+/// The plane of triangle `tri` (vertices `abc`) of `m` if the projection of `p` lies more than
+/// `skin` deep inside it: then it stays inside while the centre moves less than a skin, and the
+/// contact is a plane contact. Fresh and carried rows mark their face regions with this alone.
 fn deep_face(m: &TriMesh, tri: usize, abc: [DVec3; 3], p: DVec3, skin: f64) -> Option<FacePlane> {
     let [a, b, c] = abc;
     (face_depth(p, a, b, c, m.normals[tri]) > skin).then(|| FacePlane::of(m, tri))
@@ -648,8 +648,6 @@ mod tests {
             .collect()
     }
 
-    /// The wall contacts of spheres of radius R at `at` from the rows of `w`: sphere, face
-    /// group key, and the overlap's and the normal's bits.
     /// The contacts from the rows of `walls` of spheres at `later` are those (more than 500)
     /// from rows built afresh at `now`, bit for bit.
     fn assert_fresh_contacts(
@@ -667,6 +665,8 @@ mod tests {
         assert_eq!(a, b);
     }
 
+    /// The wall contacts of spheres of radius R at `at` from the rows of `w`: sphere, face
+    /// group key, and the overlap's and the normal's bits.
     fn contacts_at(w: &mut WallSet<()>, at: &[DVec3]) -> Vec<(usize, u32, u64, [u64; 3])> {
         w.begin_pass();
         let (geom, mut pass) = w.pass();
