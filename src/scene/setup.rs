@@ -36,8 +36,6 @@ pub struct Setup {
     pub r_max: f64,
     pub count: usize,
     pub fill: FillRegion,
-    /// Insertion sites (enough for `count`), lowest first.
-    pub sites: Vec<DVec3>,
     pub props: PropTable,
     pub rayleigh: f64,
     pub dt: f64,
@@ -221,10 +219,7 @@ impl Setup {
             _ => 0,
         };
         let spacing = 2.0 * r_site * sc.particles.insertion_spacing; // bonds issue: r_site
-        let sites = match &fill {
-            FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY),
-            FillRegion::Box { lo, hi } => box_sites(*lo, *hi, r_site, spacing, count.max(1)),
-        };
+        let sites = fill_sites(&fill, r_site, spacing, count);
         if sites.len() < count {
             let key = if sc.particles.count.is_some() {
                 "particles.count"
@@ -240,8 +235,8 @@ impl Setup {
                 ),
             ));
         }
-        let mut sites = sites;
-        sites.truncate(count.max(1).min(sites.len()));
+        // not kept: [`Setup::insertion_sites`] lists them again where spheres are inserted
+        drop(sites);
 
         // materials and walls
         let n = sc.materials.len();
@@ -373,7 +368,6 @@ impl Setup {
             r_max,
             count,
             fill,
-            sites,
             props,
             rayleigh,
             dt,
@@ -390,9 +384,27 @@ impl Setup {
         })
     }
 
+    /// The insertion sites of the `count` spheres, lowest first. Listed anew on each call
+    /// rather than kept in the setup: at 200,000 spheres they would hold 24 B per sphere (more
+    /// with the funnel's surplus sites) for as long as the setup lives.
+    pub fn insertion_sites(&self) -> Vec<DVec3> {
+        let spacing = 2.0 * self.r_site * self.scene.particles.insertion_spacing;
+        let mut sites = fill_sites(&self.fill, self.r_site, spacing, self.count);
+        sites.truncate(self.count.max(1).min(sites.len()));
+        sites
+    }
+
     /// Density of the particle material (kg/m^3).
     pub fn density(&self) -> f64 {
         self.scene.materials[self.particle_material].density
+    }
+}
+
+/// Every lattice site of the fill region (a funnel) or the first `count` (a box), lowest first.
+fn fill_sites(fill: &FillRegion, r_site: f64, spacing: f64, count: usize) -> Vec<DVec3> {
+    match fill {
+        FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY),
+        FillRegion::Box { lo, hi } => box_sites(*lo, *hi, r_site, spacing, count.max(1)),
     }
 }
 
