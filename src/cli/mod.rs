@@ -62,6 +62,7 @@ pub enum Command {
 
 /// Runs the command line; returns the process exit status.
 pub fn main() -> i32 {
+    fixed_mmap_threshold();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => run_cmd::run(a),
@@ -86,5 +87,20 @@ pub fn main() -> i32 {
                 _ => 1,
             }
         }
+    }
+}
+
+/// Serves every heap block of 128 KiB or more from its own `mmap` for the whole run (glibc's
+/// `M_MMAP_THRESHOLD`; elsewhere nothing is done). By default glibc raises this threshold up
+/// to 32 MiB each time such a block is freed, after which the engine's large arrays (at
+/// 200,000 spheres, 1 to 25 MB each) come from the main heap: a block that grows is then
+/// copied instead of remapped, and the freed old block stays resident. With a fixed threshold
+/// a grown array is moved by `mremap` and a freed one goes back to the system at once.
+fn fixed_mmap_threshold() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt takes two integers and changes only the allocator's policy; it runs
+    // before any other thread exists
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
     }
 }
