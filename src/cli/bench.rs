@@ -203,8 +203,10 @@ struct NativeJob<'a> {
     kernel: PairKernel,
     with_compiled_out: bool,
     against_scalar: bool,
-    /// The settled packing of an earlier timing of the same size (settled anew if `None`).
-    packed: Option<&'a [Sphere]>,
+    /// The settled packing of an earlier timing of the same size (settled anew if `None`),
+    /// handed over and back in [`NativeTimes::packed`]: a copy would count in the row's peak
+    /// memory (104 B per sphere).
+    packed: Option<Vec<Sphere>>,
 }
 
 /// Native: settles `settle` seconds from the insertion lattice (untimed, one thread) to a dense
@@ -222,7 +224,7 @@ impl WithLaw for NativeJob<'_> {
     type Out = Result<NativeTimes>;
     fn run<M: ContactLaw>(self, law: M) -> Self::Out {
         let packed: Vec<Sphere> = if let Some(p) = self.packed {
-            p.to_vec()
+            p
         } else {
             let start = insertion_spheres(self.setup);
             let mut w = build_world(self.setup, law, &start)?;
@@ -611,7 +613,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     kernel,
                     with_compiled_out,
                     against_scalar,
-                    packed: packed.as_deref(),
+                    packed: packed.take(),
                 })?;
                 rows.push(Row {
                     n,
