@@ -143,14 +143,13 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             .bin(&self.pos_at_build, &s.all_kept, min_cell, &mut s.by_cell);
         let vector = self.vector_scan;
         let refs = &self.pos_at_build;
-        for (a, v) in self.soa.iter_mut().enumerate() {
+        for v in self.soa.iter_mut().chain([&mut s.sorted_radius]) {
             v.clear();
-            if vector != PairKernel::Scalar {
+        }
+        if vector != PairKernel::Scalar {
+            for (a, v) in self.soa.iter_mut().enumerate() {
                 v.extend(s.by_cell.iter().map(|&j| refs[j as usize][a]));
             }
-        }
-        s.sorted_radius.clear();
-        if vector != PairKernel::Scalar {
             let r = s.by_cell.iter().map(|&j| p.radius[j as usize]);
             s.sorted_radius.extend(r);
         }

@@ -48,7 +48,7 @@ pub fn insertion_bodies(setup: &Setup) -> (Vec<Sphere>, Vec<Vec<u64>>) {
     let mut spheres = Vec::new();
     let mut groups = Vec::new();
     let mut next_id = 1u64;
-    for site in setup.insertion_sites().iter().take(setup.count) {
+    for site in &setup.insertion_sites() {
         let u: f64 = rng.gen();
         let mut acc = 0.0;
         let mut chosen = None;

@@ -48,7 +48,7 @@ pub fn insertion_spheres(setup: &Setup) -> Vec<Sphere> {
     let spacing = 2.0 * setup.r_site * setup.scene.particles.insertion_spacing; // bonds issue
     let density = setup.density();
     let mut out = Vec::with_capacity(setup.count);
-    for (k, site) in setup.insertion_sites().iter().take(setup.count).enumerate() {
+    for (k, site) in setup.insertion_sites().iter().enumerate() {
         let u: f64 = rng.gen();
         let mut acc = 0.0;
         let mut radius = setup.size_classes[setup.size_classes.len() - 1].0;
