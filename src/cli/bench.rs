@@ -215,7 +215,8 @@ struct NativeJob<'a> {
 /// open ("discharge") on `threads` threads. The peak resident memory is taken over these timed
 /// runs only (the settling world is dropped and the peak reset first). With one thread it then
 /// times the step against the same step compiled without the optional effect stages, on two
-/// identical worlds in alternating chunks of 100 steps (so that both see the same machine load).
+/// identical worlds in alternating chunks of 100 steps (so that both see the same machine load),
+/// the worlds trading roles every two pairs of chunks; the two must end with the same bits.
 fn native(job: NativeJob<'_>) -> Result<NativeTimes> {
     dispatch(job.setup, job)
 }
@@ -298,18 +299,37 @@ impl WithLaw for NativeJob<'_> {
                     let mut done = 0;
                     while done < self.steps {
                         let k = CHUNK.min(self.steps - done);
+                        let pair = done / CHUNK;
                         // which world goes first in a pair of chunks biased the ratio at
                         // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
                         // with it second, in the same run), so the order alternates: a b, b a
-                        let a_first = (done / CHUNK).is_multiple_of(2);
+                        let a_first = pair.is_multiple_of(2);
+                        // on one kernel the stripped step gives the full step's bits, so the
+                        // two worlds trade roles every two pairs: whatever one world's memory
+                        // placement costs then falls on both steps alike
+                        let trade = strip_b && (pair / 2) % 2 == 1;
+                        let (wa, wb) = match trade {
+                            false => (&mut a, &mut b),
+                            true => (&mut b, &mut a),
+                        };
                         if !a_first {
-                            timed_chunk(&mut b, k, strip_b, &mut ps_b, &mut cpu_b);
+                            timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
                         }
-                        timed_chunk(&mut a, k, false, &mut ps_a, &mut cpu_a);
+                        timed_chunk(wa, k, false, &mut ps_a, &mut cpu_a);
                         if a_first {
-                            timed_chunk(&mut b, k, strip_b, &mut ps_b, &mut cpu_b);
+                            timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
                         }
                         done += k;
+                    }
+                    if strip_b && (a.particles.pos != b.particles.pos || a.time != b.time) {
+                        return Err(Error::Other(format!(
+                            "the step with the optional effect stages compiled out gave other \
+                             results than the full step ({} and {} particles after {} steps): \
+                             for this scene the two steps must agree bit for bit",
+                            a.particles.len(),
+                            b.particles.len(),
+                            self.steps
+                        )));
                     }
                     *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
                 }
@@ -718,7 +738,9 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
          native 1-thread row / the peer; for the native vector kernel, its speed over the scalar \
          kernel's (the two give identical bits); for the row with the optional effect stages \
          compiled out, the full step's fraction of that speed. These two ratios are timed on \
-         two worlds from the same packing in alternating chunks of 100 steps. For the native engine also per second of wall time: 2 threads are \
+         two worlds from the same packing in alternating chunks of 100 steps (for the compiled-out \
+         ratio the worlds trade roles every two pairs of chunks and must end with the same \
+         bits). For the native engine also per second of wall time: 2 threads are \
          judged on wall time, against 1 thread of the same kernel in the same invocation; \
          LIGGGHTS as an MPI job likewise against its serial run (its CPU time is that of all \
          ranks). Peak resident memory over the timed runs of that size.\n",
