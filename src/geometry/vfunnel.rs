@@ -260,8 +260,16 @@ impl VFunnel {
     /// (as many as fit the thickness); x sites at i*spacing or (i+1/2)*spacing, whichever puts
     /// the most sites across the outlet; z from the lowest admissible level upwards.
     /// Empty for non-positive/non-finite arguments. Sites are pairwise >= `spacing` apart, so
-    /// spheres of radius <= spacing/2 placed there do not overlap.
-    pub fn lattice_sites(&self, radius_max: f64, spacing: f64, z_max: f64) -> Vec<DVec3> {
+    /// spheres of radius <= spacing/2 placed there do not overlap. At most `limit` sites, the
+    /// lowest (the listing stops there: a fill of 200,000 spheres need not list the funnel's
+    /// every site).
+    pub fn lattice_sites(
+        &self,
+        radius_max: f64,
+        spacing: f64,
+        z_max: f64,
+        limit: usize,
+    ) -> Vec<DVec3> {
         let mut out = Vec::new();
         if !(radius_max.is_finite() && radius_max >= 0.0 && spacing.is_finite() && spacing > 0.0)
             || self.validate().is_err()
@@ -296,6 +304,9 @@ impl VFunnel {
                 for j in 0..ny {
                     let p = DVec3::new(x, y0 + j as f64 * spacing, z);
                     if self.contains(p, clr) {
+                        if out.len() == limit {
+                            return out;
+                        }
                         out.push(p);
                     }
                 }
@@ -471,7 +482,7 @@ mod tests {
     fn lattice_sites_clear_and_separated() {
         let f = VFunnel::default();
         let (r, s) = (0.002, 0.0045);
-        let sites = f.lattice_sites(r, s, 0.12);
+        let sites = f.lattice_sites(r, s, 0.12, usize::MAX);
         assert!(sites.len() > 100, "{}", sites.len());
         for w in sites.windows(2) {
             let (a, b) = (w[0], w[1]);
@@ -481,6 +492,9 @@ mod tests {
             assert!(f.contains(p, r), "{p:?}");
             assert!(p.z <= 0.12);
         }
+        // a limited listing is the full listing's start
+        assert_eq!(f.lattice_sites(r, s, 0.12, 57), sites[..57]);
+        assert_eq!(f.lattice_sites(r, s, 0.12, sites.len() + 1), sites);
         for i in 0..sites.len() {
             for j in (i + 1)..sites.len() {
                 // Lattice points: distances are multiples of s up to round-off (1e-12 m).
@@ -491,7 +505,7 @@ mod tests {
         // (even -> half-offset lattice), thickness also 6 rows: 36 sites on the lowest level.
         let low = sites.iter().filter(|p| p.z == sites[0].z).count();
         assert_eq!(low, 36);
-        assert!(f.lattice_sites(0.02, s, 1.0).is_empty());
-        assert!(f.lattice_sites(r, -1.0, 1.0).is_empty());
+        assert!(f.lattice_sites(0.02, s, 1.0, usize::MAX).is_empty());
+        assert!(f.lattice_sites(r, -1.0, 1.0, usize::MAX).is_empty());
     }
 }

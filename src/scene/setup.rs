@@ -389,9 +389,7 @@ impl Setup {
     /// with the funnel's surplus sites) for as long as the setup lives.
     pub fn insertion_sites(&self) -> Vec<DVec3> {
         let spacing = 2.0 * self.r_site * self.scene.particles.insertion_spacing;
-        let mut sites = fill_sites(&self.fill, self.r_site, spacing, self.count);
-        sites.truncate(self.count.max(1).min(sites.len()));
-        sites
+        fill_sites(&self.fill, self.r_site, spacing, self.count)
     }
 
     /// Density of the particle material (kg/m^3).
@@ -400,10 +398,11 @@ impl Setup {
     }
 }
 
-/// Every lattice site of the fill region (a funnel) or the first `count` (a box), lowest first.
+/// The first `count` (at least one) lattice sites of the fill region, lowest first; fewer
+/// where it holds fewer.
 fn fill_sites(fill: &FillRegion, r_site: f64, spacing: f64, count: usize) -> Vec<DVec3> {
     match fill {
-        FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY),
+        FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY, count.max(1)),
         FillRegion::Box { lo, hi } => box_sites(*lo, *hi, r_site, spacing, count.max(1)),
     }
 }
