@@ -401,9 +401,10 @@ impl Setup {
 /// The first `count` (at least one) lattice sites of the fill region, lowest first; fewer
 /// where it holds fewer.
 fn fill_sites(fill: &FillRegion, r_site: f64, spacing: f64, count: usize) -> Vec<DVec3> {
+    let limit = count.max(1);
     match fill {
-        FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY, count.max(1)),
-        FillRegion::Box { lo, hi } => box_sites(*lo, *hi, r_site, spacing, count.max(1)),
+        FillRegion::Funnel(f) => f.lattice_sites(r_site, spacing, f64::INFINITY, limit),
+        FillRegion::Box { lo, hi } => box_sites(*lo, *hi, r_site, spacing, limit),
     }
 }
 
