@@ -175,12 +175,15 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             old_hist: &self.old_hist,
         };
         let split = team.map_or(n, |(_, m)| m.min(n));
+        // the movers gather where the funnel flows, often on one side of the force pass's
+        // split: their scan is split at the median mover instead (the rows below are not)
+        let movers_split = team.map_or(n, |_| median_mover(&s.moved_new));
         let [scan_a, scan_b] = &mut s.scans;
         match team {
             None => scan.movers(0..n, scan_a),
             Some((team, _)) => team.join(
-                || scan.movers(0..split, scan_a),
-                || scan.movers(split..n, scan_b),
+                || scan.movers(0..movers_split, scan_a),
+                || scan.movers(movers_split..n, scan_b),
             ),
         }
         let second: &[(u32, u32)] = if team.is_some() { &scan_b.found } else { &[] };
@@ -211,19 +214,58 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.hist.clear();
         self.row.push(0);
         let (row, nbr, hist) = (&mut self.row, &mut self.nbr, &mut self.hist);
+        let scanned = MoverScans {
+            first: scan_a,
+            second: scan_b,
+            in_first: scan_a.row.len() - 1,
+        };
         match team {
-            None => scan.rows(0..n, scan_a, &extra, (row, nbr, hist)),
+            None => scan.rows(0..n, 0, &scanned, &extra, (row, nbr, hist)),
             Some((team, _)) => {
                 let out_b = empty_rows(&mut self.scratch_b);
-                let (scan, extra) = (&scan, &extra);
+                let movers_before = s.moved_new[..split].iter().filter(|&&m| m).count();
+                let (scan, extra, scanned) = (&scan, &extra, &scanned);
                 team.join(
-                    || scan.rows(0..split, scan_a, extra, (row, nbr, hist)),
-                    || scan.rows(split..n, scan_b, extra, out_b),
+                    || scan.rows(0..split, 0, scanned, extra, (row, nbr, hist)),
+                    || scan.rows(split..n, movers_before, scanned, extra, out_b),
                 );
             }
         }
         self.finish_rows(team.map(|(t, _)| t), split);
         true
+    }
+}
+
+/// The index up to which half of the movers (`moved`, true for a mover) lie, rounded up.
+fn median_mover(moved: &[bool]) -> usize {
+    let half = moved.iter().filter(|&&m| m).count().div_ceil(2);
+    let mut seen = 0;
+    for (i, &m) in moved.iter().enumerate() {
+        if seen == half {
+            return i;
+        }
+        seen += m as usize;
+    }
+    moved.len()
+}
+
+/// The movers' rows as the two parts of their scan found them: the first `in_first` movers'
+/// in `first`, the others' in `second`.
+struct MoverScans<'a> {
+    first: &'a MoverRows,
+    second: &'a MoverRows,
+    in_first: usize,
+}
+
+impl MoverScans<'_> {
+    /// The row of the `k`-th mover (in particle order).
+    fn row(&self, k: usize) -> &[u32] {
+        let (rows, k) = if k < self.in_first {
+            (self.first, k)
+        } else {
+            (self.second, k - self.in_first)
+        };
+        &rows.nbr[rows.row[k] as usize..rows.row[k + 1] as usize]
     }
 }
 
@@ -327,19 +369,19 @@ impl<H: Copy + Default> PartialScan<'_, H> {
     fn rows(
         &self,
         range: std::ops::Range<usize>,
-        movers: &MoverRows,
+        first_mover: usize,
+        movers: &MoverScans<'_>,
         extra: &Extra<'_>,
         out: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<H>),
     ) {
         let (row, nbr, hist) = out;
-        let mut k_mover = 0;
+        let mut k_mover = first_mover;
         for i in range {
             let o = self.order[i] as usize;
             let old = self.old_row[o] as usize..self.old_row[o + 1] as usize;
             let fresh = if self.moved[i] {
-                let (a, b) = (movers.row[k_mover], movers.row[k_mover + 1]);
                 k_mover += 1;
-                &movers.nbr[a as usize..b as usize]
+                movers.row(k_mover - 1)
             } else {
                 &extra.pairs[extra.start[i] as usize..extra.start[i + 1] as usize]
             };
