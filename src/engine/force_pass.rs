@@ -428,31 +428,15 @@ pub fn touching_prefix(
     nbr: &[u32],
     out: &mut Vec<u32>,
 ) {
-    let n = row.len().saturating_sub(1);
     out.clear();
-    out.resize(n + 1, 0);
-    touching_counts(pos, radius, row, nbr, 0, &mut out[1..]);
-}
-
-/// The running count of touching pairs over the rows `first..first + out.len()` of the half
-/// list, from 0: `out[k]` counts those of rows `first..=first + k`. Two ranges counted apart
-/// make [`touching_prefix`] once the second's counts are shifted by the first's total.
-pub fn touching_counts(
-    pos: &[DVec3],
-    radius: &[f64],
-    row: &[u32],
-    nbr: &[u32],
-    first: usize,
-    out: &mut [u32],
-) {
+    out.push(0);
     let mut total = 0u32;
-    for (k, slot) in out.iter_mut().enumerate() {
-        let i = first + k;
+    for i in 0..row.len().saturating_sub(1) {
         for &j in &nbr[row[i] as usize..row[i + 1] as usize] {
             let rs = radius[i] + radius[j as usize];
             total += ((pos[i] - pos[j as usize]).length_squared() < rs * rs) as u32;
         }
-        *slot = total;
+        out.push(total);
     }
 }
 

@@ -57,11 +57,7 @@ pub struct WallSet<H: Copy + Default> {
     /// per particle: its centre when its candidate row was built (m)
     built_at: Vec<DVec3>,
     /// the rows of the last rebuild, per old particle index (kept rows are copied from here)
-    old: CandRows,
-    /// the rows of the second range of particles in a rebuild split between two threads
-    rows_b: CandRows,
-    rows_carried_b: usize,
-    query_b: Vec<TriRef>,
+    old: OldRows,
     /// set when the walls changed (a gate opened): the next rebuild queries every sphere
     rows_stale: bool,
     /// how many rows the last rebuild carried over instead of querying
@@ -100,10 +96,10 @@ fn deep_face(m: &TriMesh, tri: usize, abc: [DVec3; 3], p: DVec3, skin: f64) -> O
     (face_depth(p, a, b, c, m.normals[tri]) > skin).then(|| FacePlane::of(m, tri))
 }
 
-/// Candidate rows (see [`WallSet::rebuild`]): those of the last rebuild, indexed by the particle
-/// indices before the re-ordering, or those the second thread builds for its range.
+/// The candidate rows of the last rebuild (see [`WallSet::rebuild`]), indexed by the particle
+/// indices before the re-ordering.
 #[derive(Debug, Default)]
-struct CandRows {
+struct OldRows {
     row: Vec<u32>,
     cand: Vec<TriRef>,
     in_face: Vec<Option<FacePlane>>,
@@ -147,10 +143,7 @@ impl<H: Copy + Default> WallSet<H> {
             cand_in_face: Vec::new(),
             cand_key: Vec::new(),
             built_at: Vec::new(),
-            old: CandRows::default(),
-            rows_b: CandRows::default(),
-            rows_carried_b: 0,
-            query_b: Vec::new(),
+            old: OldRows::default(),
             rows_stale: true,
             rows_carried: 0,
             with_cand: Vec::new(),
@@ -220,26 +213,6 @@ impl<H: Copy + Default> WallSet<H> {
         order: &[u32],
         n_old: usize,
     ) {
-        let rows = RowInput {
-            pos,
-            radius,
-            refs,
-            order,
-        };
-        let (source, mut first, _) = self.begin_rebuild(skin, n_old);
-        source.build(&rows, 0..pos.len(), &mut first);
-        self.finish_rebuild(pos.len(), order, n_old);
-    }
-
-    /// [`Self::rebuild`] in parts, for two threads: the rows of particles `0..m` go to the
-    /// first [`RowWriter`], those of `m..` to the second (both built by
-    /// [`RowSource::build`]), then [`Self::finish_rebuild`] joins them. The rows are the
-    /// same as one [`Self::rebuild`] gives.
-    pub fn begin_rebuild(
-        &mut self,
-        skin: f64,
-        n_old: usize,
-    ) -> (RowSource<'_>, RowWriter<'_>, RowWriter<'_>) {
         let old = &mut self.old;
         std::mem::swap(&mut self.cand_row, &mut old.row);
         std::mem::swap(&mut self.cand, &mut old.cand);
@@ -248,54 +221,69 @@ impl<H: Copy + Default> WallSet<H> {
         std::mem::swap(&mut self.built_at, &mut old.built_at);
         let reuse = !self.rows_stale && old.built_at.len() == n_old;
         self.rows_stale = false;
-        let b = &mut self.rows_b;
-        for row in [&mut self.cand_row, &mut b.row] {
-            row.clear();
-            row.push(0);
+        self.rows_carried = 0;
+        self.cand_row.clear();
+        self.cand.clear();
+        self.cand_in_face.clear();
+        self.cand_key.clear();
+        self.built_at.clear();
+        self.cand_row.push(0);
+        if let Some(grid) = self.grid.as_mut() {
+            let (meshes, group_offset) = (&self.meshes, &self.group_offset);
+            let margin = grid.margin();
+            for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
+                let o = order[i] as usize;
+                if reuse && o < n_old && carry_row(old.built_at[o], refs[i], 0.5 * skin) {
+                    let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
+                    self.cand.extend_from_slice(&old.cand[s..e]);
+                    self.cand_key.extend_from_slice(&old.key[s..e]);
+                    // the face regions from the centre now, as a fresh row has them: which
+                    // contacts take the plane's formula must not depend on the row's age
+                    for t in &old.cand[s..e] {
+                        let m = &meshes[t.mesh as usize];
+                        let tri = t.tri as usize;
+                        let face = deep_face(m, tri, m.triangle(tri), *p, skin);
+                        self.cand_in_face.push(face);
+                    }
+                    self.built_at.push(old.built_at[o]);
+                    self.cand_row.push(self.cand.len() as u32);
+                    self.rows_carried += 1;
+                    continue;
+                }
+                self.built_at.push(*p);
+                let reach = r + skin;
+                // the cells list every triangle within `margin` of them (TriangleGrid's
+                // guarantee with a query radius of 0): the centre's cell holds all within reach
+                if reach <= margin {
+                    grid.query_point(*p, &mut self.query);
+                } else {
+                    grid.query(*p, reach, &mut self.query);
+                }
+                // keep the triangles within reach (the grid gives every triangle of the cells
+                // the sphere's box touches, some of them out of reach) and mark those whose
+                // face region holds the centre's projection more than a skin deep: their
+                // contact is a plane contact while the row serves (see above)
+                for t in &self.query {
+                    let m = &meshes[t.mesh as usize];
+                    let tri = t.tri as usize;
+                    let [a, b, c] = m.triangle(tri);
+                    let (q, feature) = closest_point_on_triangle(*p, a, b, c);
+                    if p.distance_squared(q) < reach * reach {
+                        self.cand.push(*t);
+                        let face = match feature {
+                            Feature::Face => deep_face(m, tri, [a, b, c], *p, skin),
+                            _ => None,
+                        };
+                        self.cand_in_face.push(face);
+                        self.cand_key
+                            .push(group_offset[t.mesh as usize] + m.face_group[tri]);
+                    }
+                }
+                self.cand_row.push(self.cand.len() as u32);
+            }
+        } else {
+            self.cand_row.resize(pos.len() + 1, 0);
         }
-        let source = RowSource {
-            grid: self.grid.as_ref(),
-            meshes: &self.meshes,
-            group_offset: &self.group_offset,
-            old: &self.old,
-            reuse,
-            skin,
-            n_old,
-        };
-        let first = RowWriter::new(
-            &mut self.cand_row,
-            &mut self.cand,
-            &mut self.cand_in_face,
-            &mut self.cand_key,
-            &mut self.built_at,
-            &mut self.query,
-            &mut self.rows_carried,
-        );
-        let second = RowWriter::new(
-            &mut b.row,
-            &mut b.cand,
-            &mut b.in_face,
-            &mut b.key,
-            &mut b.built_at,
-            &mut self.query_b,
-            &mut self.rows_carried_b,
-        );
-        (source, first, second)
-    }
-
-    /// Completes a rebuild begun by [`Self::begin_rebuild`] for `n` particles: appends the
-    /// second writer's rows (offsets shifted), lists the spheres with candidates and carries
-    /// the contact history through the re-ordering.
-    pub fn finish_rebuild(&mut self, n: usize, order: &[u32], n_old: usize) {
-        let b = &mut self.rows_b;
-        let shift = self.cand.len() as u32;
-        self.cand_row.extend(b.row[1..].iter().map(|r| r + shift));
-        self.cand.append(&mut b.cand);
-        self.cand_in_face.append(&mut b.in_face);
-        self.cand_key.append(&mut b.key);
-        self.built_at.append(&mut b.built_at);
-        self.rows_carried += std::mem::take(&mut self.rows_carried_b);
-        debug_assert_eq!(self.cand_row.len(), n + 1);
         self.with_cand.clear();
         let rows = self.cand_row.windows(2).enumerate();
         self.with_cand
@@ -395,130 +383,6 @@ impl<H: Copy + Default> WallSet<H> {
             hits: &mut self.hits_b,
         };
         (geom, a, b)
-    }
-}
-
-/// The particles whose candidate rows a rebuild builds: centres, radii, reference positions
-/// (the neighbour list's) and the re-ordering (new index -> old index).
-pub struct RowInput<'a> {
-    pub pos: &'a [DVec3],
-    pub radius: &'a [f64],
-    pub refs: &'a [DVec3],
-    pub order: &'a [u32],
-}
-
-/// What the candidate rows of a rebuild are built from, shared by the threads.
-pub struct RowSource<'a> {
-    grid: Option<&'a TriangleGrid>,
-    meshes: &'a [TriMesh],
-    group_offset: &'a [u32],
-    old: &'a CandRows,
-    reuse: bool,
-    skin: f64,
-    n_old: usize,
-}
-
-/// Where one thread's candidate rows go.
-pub struct RowWriter<'a> {
-    rows: &'a mut Vec<u32>,
-    cand: &'a mut Vec<TriRef>,
-    in_face: &'a mut Vec<Option<FacePlane>>,
-    key: &'a mut Vec<u32>,
-    built_at: &'a mut Vec<DVec3>,
-    query: &'a mut Vec<TriRef>,
-    carried: &'a mut usize,
-}
-
-impl<'a> RowWriter<'a> {
-    fn new(
-        rows: &'a mut Vec<u32>,
-        cand: &'a mut Vec<TriRef>,
-        in_face: &'a mut Vec<Option<FacePlane>>,
-        key: &'a mut Vec<u32>,
-        built_at: &'a mut Vec<DVec3>,
-        query: &'a mut Vec<TriRef>,
-        carried: &'a mut usize,
-    ) -> Self {
-        cand.clear();
-        in_face.clear();
-        key.clear();
-        built_at.clear();
-        *carried = 0;
-        RowWriter {
-            rows,
-            cand,
-            in_face,
-            key,
-            built_at,
-            query,
-            carried,
-        }
-    }
-}
-
-impl RowSource<'_> {
-    /// Appends the candidate rows of particles `range` to `out` (see [`WallSet::rebuild`]).
-    pub fn build(&self, p: &RowInput<'_>, range: std::ops::Range<usize>, out: &mut RowWriter<'_>) {
-        let Some(grid) = self.grid else {
-            let end = out.cand.len() as u32;
-            out.rows.extend(range.map(|_| end));
-            return;
-        };
-        let (meshes, old, skin) = (self.meshes, self.old, self.skin);
-        let margin = grid.margin();
-        for i in range {
-            let (c, r) = (p.pos[i], p.radius[i]);
-            let o = p.order[i] as usize;
-            if self.reuse && o < self.n_old && carry_row(old.built_at[o], p.refs[i], 0.5 * skin) {
-                let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
-                out.cand.extend_from_slice(&old.cand[s..e]);
-                out.key.extend_from_slice(&old.key[s..e]);
-                // the face regions from the centre now, as a fresh row has them: which
-                // contacts take the plane's formula must not depend on the row's age
-                for t in &old.cand[s..e] {
-                    let m = &meshes[t.mesh as usize];
-                    let tri = t.tri as usize;
-                    out.in_face
-                        .push(deep_face(m, tri, m.triangle(tri), c, skin));
-                }
-                out.built_at.push(old.built_at[o]);
-                out.rows.push(out.cand.len() as u32);
-                *out.carried += 1;
-                continue;
-            }
-            out.built_at.push(c);
-            let reach = r + skin;
-            // the cells list every triangle within `margin` of them (TriangleGrid's
-            // guarantee with a query radius of 0): the centre's cell holds all within reach.
-            // A larger sphere reads its whole box, sorted (the order of a row's candidates
-            // does not change its contacts: the narrow phase sorts its hits)
-            if reach <= margin {
-                grid.query_point(c, out.query);
-            } else {
-                grid.query_shared(c, reach, out.query);
-            }
-            // keep the triangles within reach (the grid gives every triangle of the cells
-            // the sphere's box touches, some of them out of reach) and mark those whose
-            // face region holds the centre's projection more than a skin deep: their
-            // contact is a plane contact while the row serves (see above)
-            for t in out.query.iter() {
-                let m = &meshes[t.mesh as usize];
-                let tri = t.tri as usize;
-                let [a, b, v] = m.triangle(tri);
-                let (q, feature) = closest_point_on_triangle(c, a, b, v);
-                if c.distance_squared(q) < reach * reach {
-                    out.cand.push(*t);
-                    let face = match feature {
-                        Feature::Face => deep_face(m, tri, [a, b, v], c, skin),
-                        _ => None,
-                    };
-                    out.in_face.push(face);
-                    out.key
-                        .push(self.group_offset[t.mesh as usize] + m.face_group[tri]);
-                }
-            }
-            out.rows.push(out.cand.len() as u32);
-        }
     }
 }
 
@@ -898,50 +762,6 @@ mod tests {
             .map(|r| towards_the_walls(*r, 0.499 * SKIN, &meshes))
             .collect();
         assert_fresh_contacts(&mut walls, &meshes, &now, &later);
-    }
-
-    /// The candidate rows of `w`'s last rebuild: row offsets, candidates, face planes, keys.
-    fn rows_of(w: &WallSet<()>) -> (Vec<u32>, Vec<TriRef>, Vec<Option<FacePlane>>, Vec<u32>) {
-        (
-            w.cand_row.clone(),
-            w.cand.clone(),
-            w.cand_in_face.clone(),
-            w.cand_key.clone(),
-        )
-    }
-
-    #[test]
-    fn rows_built_in_two_parts_are_those_of_one_rebuild() {
-        let f = VFunnel::default();
-        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-        let pos = near_the_walls(&f, 1500, &mut rng);
-        let n = pos.len();
-        let radius = vec![R; n];
-        let identity: Vec<u32> = (0..n as u32).collect();
-        // the second rebuild carries about half the rows (moved 0.6 skin or not at all)
-        let refs = step_apart(&pos, &meshes, &mut rng, |_| 0.6 * SKIN);
-        for m in [0, 1, n / 3, n - 1, n] {
-            let mut one = funnel_walls(&meshes);
-            let mut two = funnel_walls(&meshes);
-            for (at, r) in [(&pos, &pos), (&refs, &refs)] {
-                one.rebuild(at, &radius, r, SKIN, &identity, n);
-                let rows = RowInput {
-                    pos: at,
-                    radius: &radius,
-                    refs: r,
-                    order: &identity,
-                };
-                let (source, mut a, mut b) = two.begin_rebuild(SKIN, n);
-                source.build(&rows, 0..m, &mut a);
-                source.build(&rows, m..n, &mut b);
-                two.finish_rebuild(n, &identity, n);
-                assert_eq!(rows_of(&one), rows_of(&two), "split at {m}");
-                assert_eq!(one.rows_carried(), two.rows_carried(), "split at {m}");
-                assert_eq!(one.with_cand, two.with_cand, "split at {m}");
-            }
-            assert!(one.rows_carried() > 0 && one.rows_carried() < n);
-        }
     }
 
     fn walls_rows_with_candidates(g: &WallGeom<'_>) -> Vec<u32> {

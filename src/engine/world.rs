@@ -20,14 +20,14 @@
 use super::bonds::BondSet; // bonds issue
 use super::clumps::ClumpSet; // bonds issue
 use super::force_pass::{
-    balanced_split, run_pass, touching_counts, touching_prefix, uniform_spheres, PassInput,
-    PassOutput, PassRows, WallQueue,
+    balanced_split, run_pass, touching_prefix, uniform_spheres, PassInput, PassOutput, PassRows,
+    WallQueue,
 };
 use super::kernel::{KernelChoice, PairKernel};
 use super::neighbour::{BothFilters, NeighbourList};
 use super::particles::{Particles, Sphere};
 use super::team::Team;
-use super::walls::{RowInput, WallSet};
+use super::walls::WallSet;
 use crate::laws::{ContactLaw, HistOf, NormalLaw, PropTable};
 
 use glam::DVec3;
@@ -471,40 +471,14 @@ impl<M: ContactLaw> World<M> {
                 watch_sink(&p.pos, sink_z + skin, watch);
             }
             Some(team) => {
-                // each thread builds the wall rows and counts the touching pairs of its own
-                // part of the particles (the force pass's last split, a hint: particles move
-                // little between rebuilds)
                 let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
-                let n = p.len();
-                let m = self.split.min(n);
-                prefix.clear();
-                prefix.resize(n + 1, 0);
-                let (count_a, count_b) = prefix[1..].split_at_mut(m);
-                let rows = RowInput {
-                    pos: &p.pos,
-                    radius: &p.radius,
-                    refs,
-                    order,
-                };
-                let (source, mut first, mut second) = walls.begin_rebuild(skin, n_old);
-                let (source, rows) = (&source, &rows);
-                let count = |first: usize, out: &mut [u32]| {
-                    touching_counts(&p.pos, &p.radius, &nl.row, &nl.nbr, first, out)
-                };
                 team.join(
+                    || walls.rebuild(&p.pos, &p.radius, refs, skin, order, n_old),
                     || {
-                        source.build(rows, 0..m, &mut first);
-                        count(0, count_a);
-                    },
-                    || {
-                        source.build(rows, m..n, &mut second);
-                        count(m, count_b);
+                        touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix);
                         watch_sink(&p.pos, sink_z + skin, watch);
                     },
                 );
-                let first_total = count_a.last().copied().unwrap_or(0);
-                count_b.iter_mut().for_each(|c| *c += first_total);
-                walls.finish_rebuild(n, order, n_old);
             }
         }
         if EFFECTS {
