@@ -38,16 +38,6 @@ impl CellGrid {
         self.coords_of[i].map(|x| x as usize)
     }
 
-    fn coords(&self, p: DVec3) -> [usize; 3] {
-        let q = (p - self.origin) / self.cell;
-        let c = |x: f64, d: usize| (x.max(0.0) as usize).min(d - 1);
-        [
-            c(q.x, self.dims[0]),
-            c(q.y, self.dims[1]),
-            c(q.z, self.dims[2]),
-        ]
-    }
-
     pub(super) fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
     }
@@ -57,20 +47,35 @@ impl CellGrid {
     /// bounding box of all of `pos`, dropped particles included, and `start` counts only the
     /// kept ones: the grid and the order of sorting all and dropping afterwards, in one pass
     /// fewer over the cells and the particles.
+    ///
+    /// With a `team` and a split point, each thread finds the bounds and the cells of its
+    /// own part of the particles (those it moved in the step); the order is the same.
     pub(super) fn bin(
         &mut self,
         pos: &[DVec3],
         keep: &[bool],
         min_cell: f64,
         order: &mut Vec<u32>,
+        team: Option<(&Team, usize)>,
     ) {
         let n = pos.len();
         debug_assert_eq!(keep.len(), n);
-        let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
-        for p in pos {
-            lo = lo.min(*p);
-            hi = hi.max(*p);
-        }
+        let bounds = |pos: &[DVec3]| {
+            let far = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
+            pos.iter().fold(far, |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+        };
+        let m = team.map_or(n, |(_, m)| m.min(n));
+        let ((mut lo, mut hi), (lo_b, hi_b)) = match team {
+            None => (bounds(pos), bounds(&[])),
+            Some((team, _)) => {
+                let (mut a, mut b) = (bounds(&[]), bounds(&[]));
+                team.join(|| a = bounds(&pos[..m]), || b = bounds(&pos[m..]));
+                (a, b)
+            }
+        };
+        // min and max select: the bounds do not depend on where the parts meet
+        lo = lo.min(lo_b);
+        hi = hi.max(hi_b);
         if n == 0 {
             lo = DVec3::ZERO;
             hi = DVec3::ZERO;
@@ -90,17 +95,32 @@ impl CellGrid {
             (ext.z / cell) as usize + 1,
         ];
         let ncell = self.dims[0] * self.dims[1] * self.dims[2];
+        // every slot is written below
+        self.cell_of.resize(n, 0);
+        self.coords_of.resize(n, [0; 3]);
+        let (origin, dims) = (self.origin, self.dims);
+        let cells = |pos: &[DVec3], cell_of: &mut [u32], coords_of: &mut [[u32; 3]]| {
+            for ((p, c), xyz) in pos.iter().zip(cell_of).zip(coords_of) {
+                let q = (*p - origin) / cell;
+                let f = |x: f64, d: usize| (x.max(0.0) as usize).min(d - 1);
+                let [x, y, z] = [f(q.x, dims[0]), f(q.y, dims[1]), f(q.z, dims[2])];
+                *c = ((z * dims[1] + y) * dims[0] + x) as u32;
+                *xyz = [x as u32, y as u32, z as u32];
+            }
+        };
+        match team {
+            None => cells(pos, &mut self.cell_of, &mut self.coords_of),
+            Some((team, _)) => {
+                let (ca, cb) = self.cell_of.split_at_mut(m);
+                let (xa, xb) = self.coords_of.split_at_mut(m);
+                team.join(|| cells(&pos[..m], ca, xa), || cells(&pos[m..], cb, xb));
+            }
+        }
         // the count of cell c goes to start[c + 2]: after the prefix sum start[c + 1] is where
         // cell c begins, the fill pointer that ends where cell c + 1 begins
         self.start.clear();
         self.start.resize(ncell + 2, 0);
-        self.cell_of.clear();
-        self.coords_of.clear();
-        for (p, &k) in pos.iter().zip(keep) {
-            let xyz = self.coords(*p);
-            let c = self.index(xyz) as u32;
-            self.cell_of.push(c);
-            self.coords_of.push(xyz.map(|x| x as u32));
+        for (&c, &k) in self.cell_of.iter().zip(keep) {
             self.start[c as usize + 2] += k as u32;
         }
         for c in 1..=ncell {
@@ -264,7 +284,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         let rmax = p.max_radius();
         let min_cell = 2.0 * rmax + self.skin;
         let mut order = std::mem::take(&mut self.order);
-        self.grid.bin(&p.pos, keep, min_cell, &mut order);
+        self.grid.bin(&p.pos, keep, min_cell, &mut order, team);
         p.reorder(&order, &mut self.reorder, team);
         self.order = order;
 

@@ -139,8 +139,13 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         s.all_kept.clear();
         s.all_kept.resize(n, true);
         let min_cell = 2.0 * p.max_radius() + self.skin;
-        self.grid
-            .bin(&self.pos_at_build, &s.all_kept, min_cell, &mut s.by_cell);
+        self.grid.bin(
+            &self.pos_at_build,
+            &s.all_kept,
+            min_cell,
+            &mut s.by_cell,
+            team,
+        );
         let vector = self.vector_scan;
         let refs = &self.pos_at_build;
         for v in self.soa.iter_mut().chain([&mut s.sorted_radius]) {
