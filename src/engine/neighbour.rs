@@ -48,8 +48,9 @@ impl CellGrid {
     /// kept ones: the grid and the order of sorting all and dropping afterwards, in one pass
     /// fewer over the cells and the particles.
     ///
-    /// With a `team` and a split point, each thread finds the bounds and the cells of its
-    /// own part of the particles (those it moved in the step); the order is the same.
+    /// With a `team` and a split point (the force pass's, so that each thread reads the
+    /// positions it wrote in the step), each thread finds the bounds and the cells of its own
+    /// part of the particles; the order is the same.
     pub(super) fn bin(
         &mut self,
         pos: &[DVec3],

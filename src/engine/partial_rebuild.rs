@@ -421,3 +421,20 @@ impl<H: Copy + Default> PartialScan<'_, H> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::median_mover;
+
+    #[test]
+    fn the_median_mover_halves_the_movers() {
+        let (t, f) = (true, false);
+        // four movers: two before index 3
+        assert_eq!(median_mover(&[f, t, t, f, t, t]), 3);
+        // three movers: two (rounded up) before the split
+        assert_eq!(median_mover(&[t, f, t, f, t]), 3);
+        assert_eq!(median_mover(&[f, f, f]), 0);
+        assert_eq!(median_mover(&[]), 0);
+        assert_eq!(median_mover(&[t]), 1);
+    }
+}
