@@ -17,6 +17,11 @@ use super::team::Team;
 use glam::DVec3;
 use std::mem::MaybeUninit;
 
+/// The index of the cell at coordinates `c` in a grid of `dims` cells (x fastest).
+fn cell_index(dims: [usize; 3], c: [usize; 3]) -> usize {
+    (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+}
+
 /// Cell grid over the particles' bounding box; cells hold contiguous index ranges once the
 /// particles are sorted by cell.
 #[derive(Debug, Default)]
@@ -39,7 +44,7 @@ impl CellGrid {
     }
 
     pub(super) fn index(&self, c: [usize; 3]) -> usize {
-        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+        cell_index(self.dims, c)
     }
 
     /// Bins `pos` into cells of at least `min_cell` and returns in `order` the particles with
@@ -66,17 +71,15 @@ impl CellGrid {
             pos.iter().fold(far, |(lo, hi), p| (lo.min(*p), hi.max(*p)))
         };
         let m = team.map_or(n, |(_, m)| m.min(n));
-        let ((mut lo, mut hi), (lo_b, hi_b)) = match team {
-            None => (bounds(pos), bounds(&[])),
+        let (mut lo, mut hi) = match team {
+            None => bounds(pos),
             Some((team, _)) => {
                 let (mut a, mut b) = (bounds(&[]), bounds(&[]));
                 team.join(|| a = bounds(&pos[..m]), || b = bounds(&pos[m..]));
-                (a, b)
+                // min and max select: the bounds do not depend on where the parts meet
+                (a.0.min(b.0), a.1.max(b.1))
             }
         };
-        // min and max select: the bounds do not depend on where the parts meet
-        lo = lo.min(lo_b);
-        hi = hi.max(hi_b);
         if n == 0 {
             lo = DVec3::ZERO;
             hi = DVec3::ZERO;
@@ -105,7 +108,7 @@ impl CellGrid {
                 let q = (*p - origin) / cell;
                 let f = |x: f64, d: usize| (x.max(0.0) as usize).min(d - 1);
                 let [x, y, z] = [f(q.x, dims[0]), f(q.y, dims[1]), f(q.z, dims[2])];
-                *c = ((z * dims[1] + y) * dims[0] + x) as u32;
+                *c = cell_index(dims, [x, y, z]) as u32;
                 *xyz = [x as u32, y as u32, z as u32];
             }
         };
