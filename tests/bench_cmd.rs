@@ -211,3 +211,43 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
         positive(serial[c]);
     }
 }
+
+/// A ratio timed in alternation comes with a note of its blocks: the mean of the blocks' ratios
+/// inside its 95% interval, over every whole block of four chunk pairs (1600 steps: four).
+#[test]
+fn an_alternated_ratio_gives_its_blocks_interval() {
+    let r = bench(&[
+        "--sizes",
+        "300",
+        "--steps",
+        "1600",
+        "--settle",
+        "0.01",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out = String::from_utf8_lossy(&r.stdout);
+    let note = out
+        .lines()
+        .find(|l| l.contains("compiled out) at N = 300: the ratio per block of 4 chunk pairs"))
+        .unwrap_or_else(|| panic!("no note of the compiled-out ratio's blocks in\n{out}"));
+    for phase in ["settle ", "discharge "] {
+        let rest = &note[note
+            .find(phase)
+            .unwrap_or_else(|| panic!("{phase}in {note}"))..];
+        // "<phase><mean> (95% interval <lo>–<hi>, 4 blocks)", lo negative on a wide interval
+        let nums: Vec<f64> = rest[phase.len()..]
+            .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+            .filter(|s| !s.is_empty())
+            .take(5)
+            .map(|s| s.parse().unwrap_or_else(|_| panic!("{s} in {note}")))
+            .collect();
+        let (mean, lo, hi, blocks) = (nums[0], nums[2], nums[3], nums[4]);
+        assert_eq!(nums[1], 95.0, "{note}");
+        assert!(lo <= mean && mean <= hi && mean > 0.0, "{phase}in {note}");
+        assert_eq!(blocks, 4.0, "{note}");
+    }
+}

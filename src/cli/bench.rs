@@ -12,6 +12,7 @@
 
 use super::run_cmd::setup_of;
 use super::DEFAULT_SCENE;
+use crate::analysis::stats::{mean_ci, MeanCi};
 use crate::engine::{KernelChoice, PairKernel, World};
 use crate::engine::{Sphere, Watchdog};
 use crate::error::{Error, Result};
@@ -69,10 +70,10 @@ struct NativeTimes {
     wall: Throughput,
     /// One thread only: the full step and the step without the optional effect stages, timed
     /// in alternation (CPU throughput).
-    compiled_out: Option<(Throughput, Throughput)>,
+    compiled_out: Option<Alternation>,
     /// One thread, vector kernel with the scalar one also asked for: (this kernel, scalar),
     /// timed in alternation.
-    against_scalar: Option<(Throughput, Throughput)>,
+    against_scalar: Option<Alternation>,
     /// Peak resident memory over the timed runs (bytes).
     peak_rss: Option<f64>,
     /// Two threads: the mean empty fork–join time before the settle and after the discharge
@@ -130,6 +131,52 @@ struct Throughput {
     discharge: f64,
 }
 
+/// Two worlds timed in alternating chunks: the CPU throughputs of `a` and `b` over the whole
+/// phase, and for the settle and the discharge the ratio a / b per block of
+/// [`BLOCK_PAIRS`] chunk pairs with the t interval of its mean (`None` with fewer than two
+/// whole blocks). The blocks show how far a single reading of the ratio can be trusted: on a
+/// virtual machine the same binary reads several percent apart from run to run.
+#[derive(Debug, Clone, Copy)]
+struct Alternation {
+    a: Throughput,
+    b: Throughput,
+    blocks: [Option<MeanCi>; 2],
+}
+
+/// Chunk pairs per block of the ratio's spread: each order (a b, b a) and, for the compiled-out
+/// comparison, each role of the two worlds once.
+const BLOCK_PAIRS: u64 = 4;
+
+/// The ratio a / b of the CPU throughputs of two alternated worlds, per whole block of
+/// [`BLOCK_PAIRS`] chunk pairs.
+#[derive(Debug, Default)]
+struct RatioBlocks {
+    /// The totals (particle-steps and CPU seconds of a, then of b) where the block began.
+    start: [f64; 4],
+    ratios: Vec<f64>,
+}
+
+impl RatioBlocks {
+    /// After chunk pair `pair` (from 0), with the running totals `[ps_a, cpu_a, ps_b, cpu_b]`;
+    /// `whole` is false for a shorter last chunk, which ends no block.
+    fn after_pair(&mut self, pair: u64, whole: bool, totals: [f64; 4]) {
+        if !whole || !(pair + 1).is_multiple_of(BLOCK_PAIRS) {
+            return;
+        }
+        let [ps_a, cpu_a, ps_b, cpu_b] = totals;
+        let [ps_a0, cpu_a0, ps_b0, cpu_b0] = self.start;
+        let speed_a = (ps_a - ps_a0) / (cpu_a - cpu_a0).max(1e-9);
+        let speed_b = (ps_b - ps_b0) / (cpu_b - cpu_b0).max(1e-9);
+        self.ratios.push(speed_a / speed_b);
+        self.start = totals;
+    }
+
+    /// The mean of the blocks' ratios with its 95% t interval; `None` below two blocks.
+    fn interval(&self) -> Option<MeanCi> {
+        mean_ci(&self.ratios, 0.95)
+    }
+}
+
 struct Row {
     n: usize,
     radius: f64,
@@ -140,8 +187,9 @@ struct Row {
     /// Particle-steps per second of wall time (native; LIGGGHTS with its MPI rank counts).
     wall: Option<Throughput>,
     /// Native rows whose ratio is timed in alternation: (numerator, denominator) — for the
-    /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar).
-    ratio_pair: Option<(Throughput, Throughput)>,
+    /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar) — with
+    /// the ratio's blocks.
+    ratio_pair: Option<Alternation>,
     peak_rss_per_particle: Option<f64>,
     /// Native rows: threads and pair kernel (the compiled-out row: none).
     native: Option<(usize, PairKernel)>,
@@ -287,64 +335,68 @@ impl WithLaw for NativeJob<'_> {
         // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
         // in alternating chunks so that both see the same machine load: CPU throughputs of
         // (a, b) for the settle and the discharge
-        let alternating =
-            |kernel_b: PairKernel, strip_b: bool| -> Result<(Throughput, Throughput)> {
-                let mut phases = [(0.0, 0.0); 2];
-                for (phase, open) in phases.iter_mut().zip([false, true]) {
-                    let (mut a, mut b) = (make(open)?, make(open)?);
-                    b.set_kernel(KernelChoice::Fixed(kernel_b))
-                        .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                    let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
-                    const CHUNK: u64 = 100;
-                    let mut done = 0;
-                    while done < self.steps {
-                        let k = CHUNK.min(self.steps - done);
-                        let pair = done / CHUNK;
-                        // which world goes first in a pair of chunks biased the ratio at
-                        // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
-                        // with it second, in the same run), so the order alternates: a b, b a
-                        let a_first = pair.is_multiple_of(2);
-                        // on one kernel the stripped step gives the full step's bits, so the
-                        // two worlds trade roles every two pairs: whatever one world's memory
-                        // placement costs then falls on both steps alike
-                        let trade = strip_b && (pair / 2) % 2 == 1;
-                        let (wa, wb) = match trade {
-                            false => (&mut a, &mut b),
-                            true => (&mut b, &mut a),
-                        };
-                        if !a_first {
-                            timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
-                        }
-                        timed_chunk(wa, k, false, &mut ps_a, &mut cpu_a);
-                        if a_first {
-                            timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
-                        }
-                        done += k;
+        let alternating = |kernel_b: PairKernel, strip_b: bool| -> Result<Alternation> {
+            let mut phases = [(0.0, 0.0); 2];
+            let mut blocks = [None; 2];
+            for ((phase, spread), open) in phases.iter_mut().zip(&mut blocks).zip([false, true]) {
+                let (mut a, mut b) = (make(open)?, make(open)?);
+                b.set_kernel(KernelChoice::Fixed(kernel_b))
+                    .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
+                let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
+                let mut block_ratios = RatioBlocks::default();
+                const CHUNK: u64 = 100;
+                let mut done = 0;
+                while done < self.steps {
+                    let k = CHUNK.min(self.steps - done);
+                    let pair = done / CHUNK;
+                    // which world goes first in a pair of chunks biased the ratio at
+                    // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
+                    // with it second, in the same run), so the order alternates: a b, b a
+                    let a_first = pair.is_multiple_of(2);
+                    // on one kernel the stripped step gives the full step's bits, so the
+                    // two worlds trade roles every two pairs: whatever one world's memory
+                    // placement costs then falls on both steps alike
+                    let trade = strip_b && (pair / 2) % 2 == 1;
+                    let (wa, wb) = match trade {
+                        false => (&mut a, &mut b),
+                        true => (&mut b, &mut a),
+                    };
+                    if !a_first {
+                        timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
                     }
-                    if strip_b && (a.particles.pos != b.particles.pos || a.time != b.time) {
-                        return Err(Error::Other(format!(
-                            "the step with the optional effect stages compiled out gave other \
+                    timed_chunk(wa, k, false, &mut ps_a, &mut cpu_a);
+                    if a_first {
+                        timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
+                    }
+                    done += k;
+                    block_ratios.after_pair(pair, k == CHUNK, [ps_a, cpu_a, ps_b, cpu_b]);
+                }
+                *spread = block_ratios.interval();
+                if strip_b && (a.particles.pos != b.particles.pos || a.time != b.time) {
+                    return Err(Error::Other(format!(
+                        "the step with the optional effect stages compiled out gave other \
                              results than the full step ({} and {} particles after {} steps): \
                              for this scene the two steps must agree bit for bit",
-                            a.particles.len(),
-                            b.particles.len(),
-                            self.steps
-                        )));
-                    }
-                    *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
+                        a.particles.len(),
+                        b.particles.len(),
+                        self.steps
+                    )));
                 }
-                let [(sa, sb), (da, db)] = phases;
-                Ok((
-                    Throughput {
-                        settle: sa,
-                        discharge: da,
-                    },
-                    Throughput {
-                        settle: sb,
-                        discharge: db,
-                    },
-                ))
-            };
+                *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
+            }
+            let [(sa, sb), (da, db)] = phases;
+            Ok(Alternation {
+                a: Throughput {
+                    settle: sa,
+                    discharge: da,
+                },
+                b: Throughput {
+                    settle: sb,
+                    discharge: db,
+                },
+                blocks,
+            })
+        };
         let compiled_out = if self.with_compiled_out {
             Some(alternating(self.kernel, true)?)
         } else {
@@ -649,7 +701,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peer_runs: None,
                     round_trip_ns: nt.round_trip_ns,
                 });
-                if let Some((full, bare)) = nt.compiled_out {
+                if let Some(alt) = nt.compiled_out {
                     rows.push(Row {
                         n,
                         radius: setup.r_max,
@@ -658,9 +710,9 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                             "native (1 thread, {}, optional effect stages compiled out)",
                             kernel.name()
                         ),
-                        t: Some(bare),
+                        t: Some(alt.b),
                         wall: None,
-                        ratio_pair: Some((full, bare)),
+                        ratio_pair: Some(alt),
                         peak_rss_per_particle: None,
                         native: None,
                         peer: None,
@@ -740,7 +792,8 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
          compiled out, the full step's fraction of that speed. These two ratios are timed on \
          two worlds from the same packing in alternating chunks of 100 steps (for the compiled-out \
          ratio the worlds trade roles every two pairs of chunks and must end with the same \
-         bits). For the native engine also per second of wall time: 2 threads are \
+         bits); a note under the table gives each one's mean over blocks of {BLOCK_PAIRS} chunk \
+         pairs with its 95% interval. For the native engine also per second of wall time: 2 threads are \
          judged on wall time, against 1 thread of the same kernel in the same invocation; \
          LIGGGHTS as an MPI job likewise against its serial run (its CPU time is that of all \
          ranks). Peak resident memory over the timed runs of that size.\n",
@@ -769,8 +822,8 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
         };
         let (rs, rd) = match r.native {
             _ if r.ratio_pair.is_some() => {
-                let (num, den) = r.ratio_pair.unwrap_or_default();
-                pair(Some(num), Some(den))
+                let alt = r.ratio_pair.as_ref();
+                pair(alt.map(|x| x.a), alt.map(|x| x.b))
             }
             Some(_) => ("-".into(), "-".into()),
             None => pair(best.and_then(|o| o.t), r.t),
@@ -805,9 +858,36 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
         );
     }
     longer_peer_runs(&mut s, a.steps, rows);
+    ratio_blocks(&mut s, rows);
     round_trips(&mut s, rows);
     scaling(&mut s, rows);
     s
+}
+
+/// A note under the table with the spread of each ratio timed in alternation, from its blocks
+/// ([`Alternation`]).
+fn ratio_blocks(s: &mut String, rows: &[Row]) {
+    let phase = |name: &str, ci: &Option<MeanCi>| match ci {
+        Some(c) => format!(
+            "{name} {:.3} (95% interval {:.3}–{:.3}, {} blocks)",
+            c.mean, c.lo, c.hi, c.n
+        ),
+        None => format!("{name}: fewer than two whole blocks"),
+    };
+    for r in rows {
+        if let Some(alt) = &r.ratio_pair {
+            let [settle, discharge] = &alt.blocks;
+            let _ = writeln!(
+                s,
+                "\n{} at N = {}: the ratio per block of {BLOCK_PAIRS} chunk pairs, mean of the \
+                 blocks: {}; {}.",
+                r.engine,
+                r.n,
+                phase("settle", settle),
+                phase("discharge", discharge)
+            );
+        }
+    }
 }
 
 /// A note under the table with each two-thread row's empty fork–join time: a two-thread
@@ -965,6 +1045,51 @@ mod tests {
         // a timed part at or below zero gives no figures at all
         let v = judge_peer_run(&start, &run(3.6e6, 1.4, 1.8), Some(&full), 12_000, 3);
         assert_eq!(v, PeerVerdict::Unmeasurable);
+    }
+
+    #[test]
+    fn ratio_blocks_count_whole_blocks_only() {
+        // a twice as fast as b in every pair: 2 particle-steps per CPU second against 1
+        let mut blocks = RatioBlocks::default();
+        let mut totals = [0.0; 4];
+        for pair in 0..10 {
+            totals = [
+                totals[0] + 200.0,
+                totals[1] + 100.0,
+                totals[2] + 100.0,
+                totals[3] + 100.0,
+            ];
+            blocks.after_pair(pair, true, totals);
+        }
+        // pairs 0-3 and 4-7 are whole blocks; 8 and 9 begin a third
+        assert_eq!(blocks.ratios, vec![2.0, 2.0]);
+        let ci = blocks.interval().expect("two blocks give an interval");
+        assert_eq!((ci.n, ci.mean, ci.lo, ci.hi), (2, 2.0, 2.0, 2.0));
+        // a shorter last chunk ends no block
+        let mut short = RatioBlocks::default();
+        short.after_pair(3, false, [1.0; 4]);
+        assert!(short.ratios.is_empty() && short.interval().is_none());
+    }
+
+    #[test]
+    fn ratio_blocks_measure_each_block_on_its_own() {
+        // b twice as fast in the second block: the ratio is taken per block, not on the totals
+        let mut blocks = RatioBlocks::default();
+        let mut totals = [0.0; 4];
+        for pair in 0..8 {
+            let cpu_b = if pair < 4 { 100.0 } else { 50.0 };
+            totals = [
+                totals[0] + 100.0,
+                totals[1] + 100.0,
+                totals[2] + 100.0,
+                totals[3] + cpu_b,
+            ];
+            blocks.after_pair(pair, true, totals);
+        }
+        assert_eq!(blocks.ratios, vec![1.0, 0.5]);
+        let ci = blocks.interval().expect("two blocks give an interval");
+        assert_eq!(ci.mean, 0.75);
+        assert!(ci.lo < 0.5 && ci.hi > 1.0, "{ci:?}");
     }
 
     #[test]
