@@ -20,6 +20,24 @@ fn bench(args: &[&str]) -> std::process::Output {
     bench_cmd(args).output().unwrap()
 }
 
+/// The native engine alone, scalar kernel, on fills of `sizes` settled for 0.01 s; its stdout.
+fn native_scalar_bench(sizes: &str, steps: &str) -> String {
+    let r = bench(&[
+        "--sizes",
+        sizes,
+        "--steps",
+        steps,
+        "--settle",
+        "0.01",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    String::from_utf8_lossy(&r.stdout).into_owned()
+}
+
 /// The cells of the table row whose engine column is `engine`.
 fn row<'a>(table: &'a str, engine: &str) -> Vec<&'a str> {
     table
@@ -102,20 +120,7 @@ fn table_has_native_liggghts_and_its_mpi_job() {
 /// With two sizes the table ends with each native row's figures over the smaller size's.
 #[test]
 fn two_sizes_give_the_ratio_to_the_smaller() {
-    let r = bench(&[
-        "--sizes",
-        "300,600",
-        "--steps",
-        "200",
-        "--settle",
-        "0.01",
-        "--kernels",
-        "scalar",
-        "--peers",
-        "",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let out = String::from_utf8_lossy(&r.stdout);
+    let out = native_scalar_bench("300,600", "200");
     let (table, scaling) = out
         .split_once("Against N = 300")
         .unwrap_or_else(|| panic!("no ratio to N = 300 in\n{out}"));
@@ -216,20 +221,7 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
 /// inside its 95% interval, over every whole block of four chunk pairs (1600 steps: four).
 #[test]
 fn an_alternated_ratio_gives_its_blocks_interval() {
-    let r = bench(&[
-        "--sizes",
-        "300",
-        "--steps",
-        "1600",
-        "--settle",
-        "0.01",
-        "--kernels",
-        "scalar",
-        "--peers",
-        "",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let out = String::from_utf8_lossy(&r.stdout);
+    let out = native_scalar_bench("300", "1600");
     let note = out
         .lines()
         .find(|l| l.contains("compiled out) at N = 300: the ratio per block of 4 chunk pairs"))
