@@ -31,10 +31,10 @@
 
 use super::avx512_pairs::LawConsts;
 use super::force_pass::{PassInput, PassOutput};
+use super::pair_sums;
 use crate::laws::hertz_mindlin::SQRT_5_6;
 use crate::laws::{PairProps, PropTable};
 use core::arch::x86_64::*;
-use glam::DVec3;
 
 /// Whether this CPU runs the kernel (AVX2).
 pub fn cpu_supports() -> bool {
@@ -287,12 +287,8 @@ unsafe fn scan_vector<const EQUAL: bool>(
     q.len += touch.count_ones() as usize;
 }
 
-/// Forces, torques and new histories of one vector of contacts.
-struct Lanes {
-    f: [[f64; LANES]; 3],
-    ti: [[f64; LANES]; 3],
-    tj: [[f64; LANES]; 3],
-}
+/// Forces and torques of one vector of contacts.
+type Lanes = pair_sums::Lanes<LANES>;
 
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
@@ -306,14 +302,9 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
     out: &mut PassOutput<'_>,
     hi: usize,
 ) {
-    let new_lanes = || Lanes {
-        f: [[0.0; LANES]; 3],
-        ti: [[0.0; LANES]; 3],
-        tj: [[0.0; LANES]; 3],
-    };
-    let (mut a, mut b) = (new_lanes(), new_lanes());
+    let (mut a, mut b) = (Lanes::new(), Lanes::new());
     assert!(
-        sums_in_range::<SPILL>(q, out, hi),
+        pair_sums::sums_in_range::<SPILL>(&q.i[..q.len], &q.j[..q.len], out, hi),
         "a queued pair outside the pass's particles and spill"
     );
     // two vectors per round: their square-root and division chains are independent, so the
@@ -337,60 +328,10 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
             );
         }
         // SAFETY: checked above for the whole queue
-        add_lanes::<SPILL>(q, c, m, &a, out, hi);
-        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
+        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c..], &q.j[c..], m, &a, out, hi);
+        let c2 = c + LANES;
+        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c2..], &q.j[c2..], m2, &b, out, hi);
         c += 2 * LANES;
-    }
-}
-
-/// Whether every queued i is a particle of the pass (`out.lo..hi`) and every j one of the pass
-/// or, with `SPILL`, of the spill beyond it: checked once per queue (a branch-free pass the
-/// compiler vectorises) instead of twice per contact in [`add_lanes`].
-fn sums_in_range<const SPILL: bool>(q: &Queue, out: &PassOutput<'_>, hi: usize) -> bool {
-    let lo = out.lo;
-    let n = out.force.len().min(out.torque.len());
-    let spill = out.spill_force.len().min(out.spill_torque.len());
-    let in_pass = |p: i32| (p as usize).wrapping_sub(lo) < n;
-    let in_spill = |p: i32| SPILL && (p as usize).wrapping_sub(hi) < spill;
-    let (i, j) = (&q.i[..q.len], &q.j[..q.len]);
-    hi == lo + n
-        && i.iter().fold(true, |ok, &p| ok & in_pass(p))
-        && j.iter()
-            .fold(true, |ok, &p| ok & (in_pass(p) | in_spill(p)))
-}
-
-/// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
-/// particles, in queue order.
-///
-/// # Safety
-/// [`sums_in_range`] must hold for `q`, `out` and `hi`.
-#[inline]
-unsafe fn add_lanes<const SPILL: bool>(
-    q: &Queue,
-    c: usize,
-    m: usize,
-    lanes: &Lanes,
-    out: &mut PassOutput<'_>,
-    hi: usize,
-) {
-    let lo = out.lo;
-    for l in 0..m {
-        let i = q.i[c + l] as usize;
-        let j = q.j[c + l] as usize;
-        let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
-        let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
-        let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
-        *out.force.get_unchecked_mut(i - lo) += f;
-        *out.torque.get_unchecked_mut(i - lo) += ti;
-        if SPILL && j >= hi {
-            let s = j - hi;
-            *out.spill_force.get_unchecked_mut(s) -= f;
-            *out.spill_torque.get_unchecked_mut(s) += tj;
-            out.spill_used = out.spill_used.max(s + 1);
-        } else {
-            *out.force.get_unchecked_mut(j - lo) -= f;
-            *out.torque.get_unchecked_mut(j - lo) += tj;
-        }
     }
 }
 

@@ -31,10 +31,10 @@
 #![cfg(target_arch = "x86_64")]
 
 use super::force_pass::{PassInput, PassOutput};
+use super::pair_sums;
 use crate::laws::hertz_mindlin::SQRT_5_6;
 use crate::laws::{PairProps, PropTable};
 use core::arch::x86_64::*;
-use glam::DVec3;
 
 /// Whether this CPU runs the kernel (AVX-512 F and VL).
 pub fn cpu_supports() -> bool {
@@ -118,6 +118,56 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
+    // equal spheres of one material: a code path of their own, with the radius, the mass and
+    // the scalar code's quotients of equal inputs taken once per pass and the law's constants
+    // read as they were broadcast (as in the AVX2 kernel, where a run-time choice per vector
+    // had the compiler take both sides' quotients and copy the constants to the stack)
+    match inp.uniform {
+        Some((r, m)) if props.n_materials() == 1 => {
+            let eq = EqualSpheres {
+                r: _mm512_set1_pd(r),
+                m: _mm512_set1_pd(m),
+                r_eff: _mm512_set1_pd(r * r / (r + r)),
+                m_eff: _mm512_set1_pd(m * m / (m + m)),
+            };
+            pairs::<KEEP_ATTRACTIVE, SPILL, true>(props, inp, &eq, row, nbr, owner, hist, out)
+        }
+        _ => {
+            let zero = _mm512_setzero_pd();
+            let eq = EqualSpheres {
+                r: zero,
+                m: zero,
+                r_eff: zero,
+                m_eff: zero,
+            };
+            pairs::<KEEP_ATTRACTIVE, SPILL, false>(props, inp, &eq, row, nbr, owner, hist, out)
+        }
+    }
+}
+
+/// The radius (m), mass (kg), effective radius r r / (r + r) and effective mass m m / (m + m)
+/// of equal spheres (of one material), in every lane.
+struct EqualSpheres {
+    r: __m512d,
+    m: __m512d,
+    r_eff: __m512d,
+    m_eff: __m512d,
+}
+
+/// [`hertz_history_pairs`], for equal spheres of one material (`EQUAL`, whose values `eq`
+/// holds) or any others.
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    eq: &EqualSpheres,
+    row: &[u32],
+    nbr: &[u32],
+    owner: &[u32],
+    hist: *mut f64,
+    out: &mut PassOutput<'_>,
+) {
     let lo = out.lo;
     let hi = lo + out.force.len();
     let hist_base = row[lo] as usize;
@@ -128,66 +178,107 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
         k: [0; QUEUE_CAP],
         d: [[0.0; QUEUE_CAP]; 3],
     };
-    let single = LawConsts::of(props.pair(0, 0));
-    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    let zero = _mm512_setzero_pd();
+    // one material: the law's constants in every lane, once per pass
+    let single = LawConsts::of(props.pair(0, 0))
+        .in_law_order()
+        .map(|x| _mm512_set1_pd(x));
+    let pos = inp.pos.as_ptr() as *const f64;
     // the entries of the range eight at a time, across row ends (a branch per row end would
-    // be mispredicted about once per row); which touch: the scalar test `dist2 >= rs^2`
-    // negated, NaN counting as touching as it does there
+    // be mispredicted about once per row)
     let (first, last) = (row[lo] as usize, row[hi] as usize);
     let mut k = first;
     while k < last {
         let m = (last - k).min(LANES);
-        let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
-        let jv = _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32);
-        let iv = _mm256_maskz_loadu_epi32(mask, owner.as_ptr().add(k) as *const i32);
-        let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
-        let pos = inp.pos.as_ptr() as *const f64;
-        let xi = load3(mask, &lanes_of(iv), pos);
-        let xj = load3(mask, &lanes_of(jv), pos);
-        let (ri, rj) = match inp.uniform {
-            Some((r, _)) => (_mm512_set1_pd(r), _mm512_set1_pd(r)),
-            None => (
-                gather(mask, iv, inp.radius.as_ptr()),
-                gather(mask, jv, inp.radius.as_ptr()),
-            ),
-        };
-        let d = sub3(&xi, &xj);
-        let rs = add(ri, rj);
-        let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
-        // not touching: a new contact starts without history (LIGGGHTS)
-        let apart = mask & !touch;
-        if apart != 0 {
-            // the entries' histories are contiguous: three masked stores of 8 f64 each
-            let h = hist.add(3 * (k - hist_base));
-            let bits = SPREAD3[apart as usize];
-            _mm512_mask_storeu_pd(h, bits as u8, zero);
-            _mm512_mask_storeu_pd(h.add(8), (bits >> 8) as u8, zero);
-            _mm512_mask_storeu_pd(h.add(16), (bits >> 16) as u8, zero);
+        if m == LANES {
+            scan_vector::<EQUAL, true>(&mut q, inp, eq, pos, hist, owner, nbr, k, hist_base, 0xff);
+        } else {
+            let mask = (1u8 << m) - 1;
+            scan_vector::<EQUAL, false>(&mut q, inp, eq, pos, hist, owner, nbr, k, hist_base, mask);
         }
-        // compressed in registers, stored whole (the queue has room): a compressing store to
-        // memory is slow on Intel cores
-        let n = q.len;
-        let (ic, jc, kc) = (
-            _mm256_maskz_compress_epi32(touch, iv),
-            _mm256_maskz_compress_epi32(touch, jv),
-            _mm256_maskz_compress_epi32(touch, kv),
-        );
-        _mm256_storeu_si256(q.i.as_mut_ptr().add(n) as *mut __m256i, ic);
-        _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
-        _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
-        for (a, da) in d.iter().enumerate() {
-            let dc = _mm512_maskz_compress_pd(touch, *da);
-            _mm512_storeu_pd(q.d[a].as_mut_ptr().add(n), dc);
-        }
-        q.len += touch.count_ones() as usize;
         if q.len >= QUEUE {
-            evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+            evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
             q.len = 0;
         }
         k += LANES;
     }
-    evaluate::<KEEP_ATTRACTIVE, SPILL>(&q, &single, props, inp, hist, out, hi);
+    evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
+}
+
+/// One vector of the scan: list entries `k..k + 8` (those in `mask`; `ALL` when all eight
+/// are). The touching ones join the queue with the separation computed here; the others'
+/// histories are cleared. Which touch: the scalar test `dist2 >= rs^2` negated, NaN counting
+/// as touching as it does there.
+///
+/// # Safety
+/// The CPU must support AVX-512 F and VL; as [`hertz_history_pairs`] for the indices and
+/// `hist`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn scan_vector<const EQUAL: bool, const ALL: bool>(
+    q: &mut Queue,
+    inp: &PassInput<'_>,
+    eq: &EqualSpheres,
+    pos: *const f64,
+    hist: *mut f64,
+    owner: &[u32],
+    nbr: &[u32],
+    k: usize,
+    hist_base: usize,
+    mask: __mmask8,
+) {
+    let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let (jv, iv) = if ALL {
+        (
+            _mm256_loadu_si256(nbr.as_ptr().add(k) as *const __m256i),
+            _mm256_loadu_si256(owner.as_ptr().add(k) as *const __m256i),
+        )
+    } else {
+        (
+            _mm256_maskz_loadu_epi32(mask, nbr.as_ptr().add(k) as *const i32),
+            _mm256_maskz_loadu_epi32(mask, owner.as_ptr().add(k) as *const i32),
+        )
+    };
+    let kv = _mm256_add_epi32(_mm256_set1_epi32((k - hist_base) as i32), lane);
+    let xi = load3(mask, &lanes_of(iv), pos);
+    let xj = load3(mask, &lanes_of(jv), pos);
+    let (ri, rj) = if EQUAL {
+        (eq.r, eq.r)
+    } else {
+        (
+            gather(mask, iv, inp.radius.as_ptr()),
+            gather(mask, jv, inp.radius.as_ptr()),
+        )
+    };
+    let d = sub3(&xi, &xj);
+    let rs = add(ri, rj);
+    let touch = _mm512_mask_cmp_pd_mask::<_CMP_NGE_UQ>(mask, dot(&d, &d), mul(rs, rs));
+    // not touching: a new contact starts without history (LIGGGHTS)
+    let apart = mask & !touch;
+    if apart != 0 {
+        // the entries' histories are contiguous: three masked stores of 8 f64 each
+        let h = hist.add(3 * (k - hist_base));
+        let bits = SPREAD3[apart as usize];
+        let zero = _mm512_setzero_pd();
+        _mm512_mask_storeu_pd(h, bits as u8, zero);
+        _mm512_mask_storeu_pd(h.add(8), (bits >> 8) as u8, zero);
+        _mm512_mask_storeu_pd(h.add(16), (bits >> 16) as u8, zero);
+    }
+    // compressed in registers, stored whole (the queue has room): a compressing store to
+    // memory is slow on Intel cores
+    let n = q.len;
+    let (ic, jc, kc) = (
+        _mm256_maskz_compress_epi32(touch, iv),
+        _mm256_maskz_compress_epi32(touch, jv),
+        _mm256_maskz_compress_epi32(touch, kv),
+    );
+    _mm256_storeu_si256(q.i.as_mut_ptr().add(n) as *mut __m256i, ic);
+    _mm256_storeu_si256(q.j.as_mut_ptr().add(n) as *mut __m256i, jc);
+    _mm256_storeu_si256(q.k.as_mut_ptr().add(n) as *mut __m256i, kc);
+    for (a, da) in d.iter().enumerate() {
+        let dc = _mm512_maskz_compress_pd(touch, *da);
+        _mm512_storeu_pd(q.d[a].as_mut_ptr().add(n), dc);
+    }
+    q.len += touch.count_ones() as usize;
 }
 
 /// Bit l of the index set bits 3l, 3l + 1, 3l + 2: a mask over 8 entries of 3 f64 each.
@@ -207,29 +298,26 @@ const SPREAD3: [u32; 256] = {
     t
 };
 
-/// Forces, torques and new histories of one vector of contacts.
-struct Lanes {
-    f: [[f64; LANES]; 3],
-    ti: [[f64; LANES]; 3],
-    tj: [[f64; LANES]; 3],
-}
+/// Forces and torques of one vector of contacts.
+type Lanes = pair_sums::Lanes<LANES>;
 
+#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f,avx512vl")]
-unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
+unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     q: &Queue,
-    single: &LawConsts,
+    single: &[__m512d; 6],
+    eq: &EqualSpheres,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
     out: &mut PassOutput<'_>,
     hi: usize,
 ) {
-    let new_lanes = || Lanes {
-        f: [[0.0; LANES]; 3],
-        ti: [[0.0; LANES]; 3],
-        tj: [[0.0; LANES]; 3],
-    };
-    let (mut a, mut b) = (new_lanes(), new_lanes());
+    let (mut a, mut b) = (Lanes::new(), Lanes::new());
+    assert!(
+        pair_sums::sums_in_range::<SPILL>(&q.i[..q.len], &q.j[..q.len], out, hi),
+        "a queued pair outside the pass's particles and spill"
+    );
     let mask_of = |m: usize| -> __mmask8 {
         if m >= LANES {
             0xff
@@ -242,47 +330,18 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool>(
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
-        contact_lanes::<KEEP_ATTRACTIVE>(q, c, mask_of(m), single, props, inp, hist, &mut a);
+        let (k, e) = (single, eq);
+        contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, mask_of(m), k, e, props, inp, hist, &mut a);
         let m2 = (q.len - c - m).min(LANES);
+        let c2 = c + LANES;
         if m2 > 0 {
-            let c2 = c + LANES;
-            contact_lanes::<KEEP_ATTRACTIVE>(q, c2, mask_of(m2), single, props, inp, hist, &mut b);
+            let mask = mask_of(m2);
+            contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c2, mask, k, e, props, inp, hist, &mut b);
         }
-        add_lanes::<SPILL>(q, c, m, &a, out, hi);
-        add_lanes::<SPILL>(q, c + LANES, m2, &b, out, hi);
+        // SAFETY: checked above for the whole queue
+        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c..], &q.j[c..], m, &a, out, hi);
+        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c2..], &q.j[c2..], m2, &b, out, hi);
         c += 2 * LANES;
-    }
-}
-
-/// Adds the forces and torques of queue entries `c..c + m` (computed into `lanes`) to the
-/// particles, in queue order.
-#[inline]
-fn add_lanes<const SPILL: bool>(
-    q: &Queue,
-    c: usize,
-    m: usize,
-    lanes: &Lanes,
-    out: &mut PassOutput<'_>,
-    hi: usize,
-) {
-    let lo = out.lo;
-    for l in 0..m {
-        let i = q.i[c + l] as usize;
-        let j = q.j[c + l] as usize;
-        let f = DVec3::new(lanes.f[0][l], lanes.f[1][l], lanes.f[2][l]);
-        let ti = DVec3::new(lanes.ti[0][l], lanes.ti[1][l], lanes.ti[2][l]);
-        let tj = DVec3::new(lanes.tj[0][l], lanes.tj[1][l], lanes.tj[2][l]);
-        out.force[i - lo] += f;
-        out.torque[i - lo] += ti;
-        if SPILL && j >= hi {
-            let s = j - hi;
-            out.spill_force[s] -= f;
-            out.spill_torque[s] += tj;
-            out.spill_used = out.spill_used.max(s + 1);
-        } else {
-            out.force[j - lo] -= f;
-            out.torque[j - lo] += tj;
-        }
     }
 }
 
@@ -483,11 +542,12 @@ fn add3(a: &[__m512d; 3], b: &[__m512d; 3]) -> [__m512d; 3] {
 #[allow(clippy::too_many_arguments)]
 #[inline]
 #[target_feature(enable = "avx512f,avx512vl")]
-unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
+unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     q: &Queue,
     c: usize,
     mask: __mmask8,
-    single: &LawConsts,
+    single: &[__m512d; 6],
+    eq: &EqualSpheres,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
@@ -497,17 +557,15 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let eight = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] { a[c..c + LANES].try_into().unwrap() };
     let (ia, ja, ka) = (eight(&q.i), eight(&q.j), eight(&q.k));
 
-    let (ri, rj, mi, mj) = match inp.uniform {
-        Some((r, m)) => {
-            let (r, m) = (_mm512_set1_pd(r), _mm512_set1_pd(m));
-            (r, r, m, m)
-        }
-        None => (
+    let (ri, rj, mi, mj) = if EQUAL {
+        (eq.r, eq.r, eq.m, eq.m)
+    } else {
+        (
             gather(mask, i1, inp.radius.as_ptr()),
             gather(mask, j1, inp.radius.as_ptr()),
             gather(mask, i1, inp.mass.as_ptr()),
             gather(mask, j1, inp.mass.as_ptr()),
-        ),
+        )
     };
 
     // kinematics (force_pass::run_pass); d = x_i - x_j as the scan computed it
@@ -521,13 +579,10 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let delta = sub(rs, dist);
     let inv_dist = div(_mm512_set1_pd(1.0), dist);
     let n = scale3(&d, inv_dist);
-    // equal spheres: the scalar code's quotients of equal inputs, taken once
-    let (r_eff, m_eff) = match inp.uniform {
-        Some((r, m)) => (
-            _mm512_set1_pd(r * r / (r + r)),
-            _mm512_set1_pd(m * m / (m + m)),
-        ),
-        None => (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj))),
+    let (r_eff, m_eff) = if EQUAL {
+        (eq.r_eff, eq.m_eff)
+    } else {
+        (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj)))
     };
     let (vel, omega) = (
         inp.vel.as_ptr() as *const f64,
@@ -543,8 +598,8 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool>(
     let wj = load3(mask, &ja, omega);
 
     // pair constants
-    let k = if props.n_materials() == 1 {
-        single.in_law_order().map(|x| _mm512_set1_pd(x))
+    let k = if EQUAL || props.n_materials() == 1 {
+        *single
     } else {
         // offsets of the lanes' PairProps in the table viewed as f64
         let mut p8 = [0i32; LANES];

@@ -23,6 +23,7 @@ pub mod force_pass;
 pub mod kernel; // performance issue
 mod kick_check; // tests of the vector kicks
 pub mod neighbour;
+mod pair_sums; // performance issue: the vector kernels' force sums
 mod partial_rebuild; // performance issue: only the movers' pairs scanned again
 pub mod particles;
 pub mod split_fill; // performance issue: rebuild arrays written by the thread that reads them
