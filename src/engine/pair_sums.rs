@@ -50,7 +50,7 @@ pub(super) fn sums_in_range<const SPILL: bool>(
 ///
 /// # Safety
 /// [`sums_in_range`] must hold for `i[..m]`, `j[..m]`, `out` and `hi`.
-#[inline]
+#[inline(always)]
 pub(super) unsafe fn add_lanes<const SPILL: bool, const L: usize>(
     i: &[i32],
     j: &[i32],
