@@ -217,29 +217,73 @@ fn a_start_up_longer_than_the_run_is_timed_over_more_steps() {
     }
 }
 
-/// A ratio timed in alternation comes with a note of its blocks: the mean of the blocks' ratios
-/// inside its 95% interval, over every whole block of four chunk pairs (1600 steps: four).
-#[test]
-fn an_alternated_ratio_gives_its_blocks_interval() {
-    let out = native_scalar_bench("300", "1600");
+/// The note of the blocks of the ratio of row `engine` at N = `n`: for the settle and the
+/// discharge, the mean of the blocks' ratios, its 95% interval and the number of blocks.
+fn blocks_note(out: &str, engine: &str, n: usize) -> [(f64, f64, f64, f64); 2] {
+    let head = format!("{engine} at N = {n}: the ratio per block of 4 chunk pairs");
     let note = out
         .lines()
-        .find(|l| l.contains("compiled out) at N = 300: the ratio per block of 4 chunk pairs"))
-        .unwrap_or_else(|| panic!("no note of the compiled-out ratio's blocks in\n{out}"));
-    for phase in ["settle ", "discharge "] {
+        .find(|l| l.starts_with(&head))
+        .unwrap_or_else(|| panic!("no note `{head}` in\n{out}"));
+    ["settle ", "discharge "].map(|phase| {
         let rest = &note[note
             .find(phase)
             .unwrap_or_else(|| panic!("{phase}in {note}"))..];
-        // "<phase><mean> (95% interval <lo>–<hi>, 4 blocks)", lo negative on a wide interval
+        // "<phase><mean> (95% interval <lo>–<hi>, <n> blocks)", lo negative on a wide interval
         let nums: Vec<f64> = rest[phase.len()..]
             .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
             .filter(|s| !s.is_empty())
             .take(5)
             .map(|s| s.parse().unwrap_or_else(|_| panic!("{s} in {note}")))
             .collect();
-        let (mean, lo, hi, blocks) = (nums[0], nums[2], nums[3], nums[4]);
         assert_eq!(nums[1], 95.0, "{note}");
-        assert!(lo <= mean && mean <= hi && mean > 0.0, "{phase}in {note}");
-        assert_eq!(blocks, 4.0, "{note}");
+        (nums[0], nums[2], nums[3], nums[4])
+    })
+}
+
+/// A ratio timed in alternation comes with a note of its blocks: the mean of the blocks' ratios
+/// inside its 95% interval, over every whole block of four chunk pairs (1600 steps: four).
+#[test]
+fn an_alternated_ratio_gives_its_blocks_interval() {
+    let out = native_scalar_bench("300", "1600");
+    let engine = "native (1 thread, scalar, optional effect stages compiled out)";
+    for (mean, lo, hi, blocks) in blocks_note(&out, engine, 300) {
+        assert!(lo <= mean && mean <= hi && mean > 0.0, "{out}");
+        assert_eq!(blocks, 4.0, "{out}");
     }
+}
+
+/// Two threads are timed against one thread of the same kernel in alternation, on wall time:
+/// the row's ratio columns give the speed-up over the whole phases, its note the blocks'.
+#[test]
+fn two_threads_are_timed_against_one_in_alternation() {
+    let r = bench(&[
+        "--sizes",
+        "300",
+        "--steps",
+        "1600",
+        "--settle",
+        "0.01",
+        "--threads",
+        "1,2",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out = String::from_utf8_lossy(&r.stdout);
+    let engine = "native (2 threads, scalar)";
+    let cells = row(&out, engine);
+    let notes = blocks_note(&out, engine, 300);
+    for ((mean, lo, hi, blocks), col) in notes.into_iter().zip([7, 8]) {
+        positive(cells[col]);
+        assert!(lo <= mean && mean <= hi && mean > 0.0, "{out}");
+        assert_eq!(blocks, 4.0, "{out}");
+    }
+    assert_eq!(
+        row(&out, "native (1 thread, scalar)")[7],
+        "-",
+        "one thread on the scalar kernel has no ratio of its own"
+    );
 }

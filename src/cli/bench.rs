@@ -74,6 +74,9 @@ struct NativeTimes {
     /// One thread, vector kernel with the scalar one also asked for: (this kernel, scalar),
     /// timed in alternation.
     against_scalar: Option<Alternation>,
+    /// Two threads: (two threads, one thread) of the same kernel, timed in alternation on
+    /// wall time.
+    against_one_thread: Option<Alternation>,
     /// Peak resident memory over the timed runs (bytes).
     peak_rss: Option<f64>,
     /// Two threads: the mean empty fork–join time before the settle and after the discharge
@@ -131,8 +134,9 @@ struct Throughput {
     discharge: f64,
 }
 
-/// Two worlds timed in alternating chunks: the CPU throughputs of `a` and `b` over the whole
-/// phase, and for the settle and the discharge the ratio a / b per block of
+/// Two worlds timed in alternating chunks: the throughputs of `a` and `b` over the whole phase
+/// (per second of the alternation's [`Clock`]), and for the settle and the discharge the
+/// ratio a / b per block of
 /// [`BLOCK_PAIRS`] chunk pairs with the t interval of its mean (`None` with fewer than two
 /// whole blocks). The blocks show how far a single reading of the ratio can be trusted: on a
 /// virtual machine the same binary reads several percent apart from run to run.
@@ -147,26 +151,26 @@ struct Alternation {
 /// comparison, each role of the two worlds once.
 const BLOCK_PAIRS: u64 = 4;
 
-/// The ratio a / b of the CPU throughputs of two alternated worlds, per whole block of
+/// The ratio a / b of the throughputs of two alternated worlds, per whole block of
 /// [`BLOCK_PAIRS`] chunk pairs.
 #[derive(Debug, Default)]
 struct RatioBlocks {
-    /// The totals (particle-steps and CPU seconds of a, then of b) where the block began.
+    /// The totals (particle-steps and seconds of a, then of b) where the block began.
     start: [f64; 4],
     ratios: Vec<f64>,
 }
 
 impl RatioBlocks {
-    /// After chunk pair `pair` (from 0), with the running totals `[ps_a, cpu_a, ps_b, cpu_b]`;
-    /// `whole` is false for a shorter last chunk, which ends no block.
+    /// After chunk pair `pair` (from 0), with the running totals `[ps_a, secs_a, ps_b,
+    /// secs_b]`; `whole` is false for a shorter last chunk, which ends no block.
     fn after_pair(&mut self, pair: u64, whole: bool, totals: [f64; 4]) {
         if !whole || !(pair + 1).is_multiple_of(BLOCK_PAIRS) {
             return;
         }
-        let [ps_a, cpu_a, ps_b, cpu_b] = totals;
-        let [ps_a0, cpu_a0, ps_b0, cpu_b0] = self.start;
-        let speed_a = (ps_a - ps_a0) / (cpu_a - cpu_a0).max(1e-9);
-        let speed_b = (ps_b - ps_b0) / (cpu_b - cpu_b0).max(1e-9);
+        let [ps_a, secs_a, ps_b, secs_b] = totals;
+        let [ps_a0, secs_a0, ps_b0, secs_b0] = self.start;
+        let speed_a = (ps_a - ps_a0) / (secs_a - secs_a0).max(1e-9);
+        let speed_b = (ps_b - ps_b0) / (secs_b - secs_b0).max(1e-9);
         self.ratios.push(speed_a / speed_b);
         self.start = totals;
     }
@@ -187,8 +191,8 @@ struct Row {
     /// Particle-steps per second of wall time (native; LIGGGHTS with its MPI rank counts).
     wall: Option<Throughput>,
     /// Native rows whose ratio is timed in alternation: (numerator, denominator) — for the
-    /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar) — with
-    /// the ratio's blocks.
+    /// compiled-out row (full step, stripped step), for a vector kernel (it, scalar), for two
+    /// threads (them, one thread) — with the ratio's blocks.
     ratio_pair: Option<Alternation>,
     peak_rss_per_particle: Option<f64>,
     /// Native rows: threads and pair kernel (the compiled-out row: none).
@@ -251,6 +255,8 @@ struct NativeJob<'a> {
     kernel: PairKernel,
     with_compiled_out: bool,
     against_scalar: bool,
+    /// Two threads: also time them against one thread of the same kernel in alternation.
+    against_one_thread: bool,
     /// The settled packing of an earlier timing of the same size (settled anew if `None`),
     /// handed over and back in [`NativeTimes::packed`]: a copy would count in the row's peak
     /// memory (104 B per sphere).
@@ -265,6 +271,8 @@ struct NativeJob<'a> {
 /// times the step against the same step compiled without the optional effect stages, on two
 /// identical worlds in alternating chunks of 100 steps (so that both see the same machine load),
 /// the worlds trading roles every two pairs of chunks; the two must end with the same bits.
+/// With two threads it times them against one thread likewise, on wall time (the two worlds'
+/// results part by round-off: a two-thread step sums some forces in another order).
 fn native(job: NativeJob<'_>) -> Result<NativeTimes> {
     dispatch(job.setup, job)
 }
@@ -332,17 +340,23 @@ impl WithLaw for NativeJob<'_> {
         let rss = peak_rss();
         let round_trip_ns = round_trip[0].zip(round_trip[1]);
         // two worlds from the same packing, `a` with this kernel and the full step, `b` with
-        // `kernel_b` and (with `strip_b`) the step without the optional effect stages, timed
-        // in alternating chunks so that both see the same machine load: CPU throughputs of
-        // (a, b) for the settle and the discharge
-        let alternating = |kernel_b: PairKernel, strip_b: bool| -> Result<Alternation> {
+        // `kernel_b` on `threads_b` threads and (with `strip_b`) the step without the optional
+        // effect stages, timed in alternating chunks so that both see the same machine load:
+        // throughputs of (a, b) by `clock` for the settle and the discharge
+        let alternating = |kernel_b: PairKernel,
+                           strip_b: bool,
+                           threads_b: usize,
+                           clock: Clock|
+         -> Result<Alternation> {
             let mut phases = [(0.0, 0.0); 2];
             let mut blocks = [None; 2];
             for ((phase, spread), open) in phases.iter_mut().zip(&mut blocks).zip([false, true]) {
                 let (mut a, mut b) = (make(open)?, make(open)?);
                 b.set_kernel(KernelChoice::Fixed(kernel_b))
                     .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                let (mut cpu_a, mut cpu_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
+                b.set_threads(threads_b)
+                    .map_err(|e| Error::Other(e.to_string()))?;
+                let (mut secs_a, mut secs_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
                 let mut block_ratios = RatioBlocks::default();
                 const CHUNK: u64 = 100;
                 let mut done = 0;
@@ -362,14 +376,14 @@ impl WithLaw for NativeJob<'_> {
                         true => (&mut b, &mut a),
                     };
                     if !a_first {
-                        timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
+                        timed_chunk(wb, k, strip_b, clock, &mut ps_b, &mut secs_b);
                     }
-                    timed_chunk(wa, k, false, &mut ps_a, &mut cpu_a);
+                    timed_chunk(wa, k, false, clock, &mut ps_a, &mut secs_a);
                     if a_first {
-                        timed_chunk(wb, k, strip_b, &mut ps_b, &mut cpu_b);
+                        timed_chunk(wb, k, strip_b, clock, &mut ps_b, &mut secs_b);
                     }
                     done += k;
-                    block_ratios.after_pair(pair, k == CHUNK, [ps_a, cpu_a, ps_b, cpu_b]);
+                    block_ratios.after_pair(pair, k == CHUNK, [ps_a, secs_a, ps_b, secs_b]);
                 }
                 *spread = block_ratios.interval();
                 if strip_b && (a.particles.pos != b.particles.pos || a.time != b.time) {
@@ -382,7 +396,7 @@ impl WithLaw for NativeJob<'_> {
                         self.steps
                     )));
                 }
-                *phase = (ps_a / cpu_a.max(1e-9), ps_b / cpu_b.max(1e-9));
+                *phase = (ps_a / secs_a.max(1e-9), ps_b / secs_b.max(1e-9));
             }
             let [(sa, sb), (da, db)] = phases;
             Ok(Alternation {
@@ -398,12 +412,16 @@ impl WithLaw for NativeJob<'_> {
             })
         };
         let compiled_out = if self.with_compiled_out {
-            Some(alternating(self.kernel, true)?)
+            Some(alternating(self.kernel, true, 1, Clock::ThreadCpu)?)
         } else {
             None
         };
         let against_scalar = match self.against_scalar {
-            true => Some(alternating(PairKernel::Scalar, false)?),
+            true => Some(alternating(PairKernel::Scalar, false, 1, Clock::ThreadCpu)?),
+            false => None,
+        };
+        let against_one_thread = match self.against_one_thread {
+            true => Some(alternating(self.kernel, false, 1, Clock::Wall)?),
             false => None,
         };
         Ok(NativeTimes {
@@ -414,6 +432,7 @@ impl WithLaw for NativeJob<'_> {
             },
             compiled_out,
             against_scalar,
+            against_one_thread,
             peak_rss: rss,
             round_trip_ns,
             packed,
@@ -424,10 +443,37 @@ impl WithLaw for NativeJob<'_> {
 /// Empty joins timed for the two-thread rows' round trip (some milliseconds).
 const ROUND_TRIPS: u32 = 20_000;
 
+/// What an alternation times its chunks by: the CPU time of this thread (one-thread worlds:
+/// not inflated by other jobs on the machine), or wall time (a two-thread world, whose worker's
+/// time this thread's CPU time leaves out).
+#[derive(Debug, Clone, Copy)]
+enum Clock {
+    ThreadCpu,
+    Wall,
+}
+
+impl Clock {
+    /// Seconds from a fixed origin.
+    fn now(self) -> f64 {
+        static ORIGIN: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+        match self {
+            Clock::ThreadCpu => thread_cpu_time(),
+            Clock::Wall => ORIGIN.get_or_init(Instant::now).elapsed().as_secs_f64(),
+        }
+    }
+}
+
 /// Steps `w` `k` times (without the optional effect stages if `strip`), adding its
-/// particle-steps to `ps` and the CPU time of this thread to `cpu` (s).
-fn timed_chunk<M: ContactLaw>(w: &mut World<M>, k: u64, strip: bool, ps: &mut f64, cpu: &mut f64) {
-    let t0 = thread_cpu_time();
+/// particle-steps to `ps` and the seconds of `clock` to `secs`.
+fn timed_chunk<M: ContactLaw>(
+    w: &mut World<M>,
+    k: u64,
+    strip: bool,
+    clock: Clock,
+    ps: &mut f64,
+    secs: &mut f64,
+) {
+    let t0 = clock.now();
     for _ in 0..k {
         if strip {
             w.step_without_optional_effects();
@@ -436,7 +482,7 @@ fn timed_chunk<M: ContactLaw>(w: &mut World<M>, k: u64, strip: bool, ps: &mut f6
         }
         *ps += w.particles.len() as f64;
     }
-    *cpu += thread_cpu_time() - t0;
+    *secs += clock.now() - t0;
 }
 
 fn packing_of(s: &[Sphere]) -> Vec<PackedParticle> {
@@ -685,6 +731,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     kernel,
                     with_compiled_out,
                     against_scalar,
+                    against_one_thread: threads > 1,
                     packed: packed.take(),
                 })?;
                 rows.push(Row {
@@ -694,7 +741,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     engine: native_label(threads, kernel),
                     t: (threads == 1).then_some(nt.cpu),
                     wall: Some(nt.wall),
-                    ratio_pair: nt.against_scalar,
+                    ratio_pair: nt.against_scalar.or(nt.against_one_thread),
                     peak_rss_per_particle: nt.peak_rss.map(|b| b / n as f64),
                     native: Some((threads, kernel)),
                     peer: None,
@@ -789,14 +836,16 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
          native engine's calling thread, the peer's process). Ratios: for a peer, the fastest \
          native 1-thread row / the peer; for the native vector kernel, its speed over the scalar \
          kernel's (the two give identical bits); for the row with the optional effect stages \
-         compiled out, the full step's fraction of that speed. These two ratios are timed on \
-         two worlds from the same packing in alternating chunks of 100 steps (for the compiled-out \
+         compiled out, the full step's fraction of that speed; for 2 native threads, their \
+         speed over 1 thread of the same kernel, on wall time. These ratios are timed on two \
+         worlds from the same packing in alternating chunks of 100 steps (for the compiled-out \
          ratio the worlds trade roles every two pairs of chunks and must end with the same \
          bits); a note under the table gives each one's mean over blocks of {BLOCK_PAIRS} chunk \
-         pairs with its 95% interval. For the native engine also per second of wall time: 2 threads are \
-         judged on wall time, against 1 thread of the same kernel in the same invocation; \
-         LIGGGHTS as an MPI job likewise against its serial run (its CPU time is that of all \
-         ranks). Peak resident memory over the timed runs of that size.\n",
+         pairs with its 95% interval. For the native engine also per second of wall time: the \
+         speed-up column divides a 2-thread row's separate timed run by the 1-thread row's of \
+         the same kernel in the same invocation; LIGGGHTS as an MPI job likewise against its \
+         serial run (its CPU time is that of all ranks). Peak resident memory over the timed \
+         runs of that size.\n",
         a.steps
     );
     let _ = writeln!(s, "| N | radius (mm) | dt (s) | engine | settle (CPU) | discharge (CPU) | settle ratio | discharge ratio | settle (wall) | discharge (wall) | speed-up over 1 thread or rank (wall) | peak RSS per particle |");
