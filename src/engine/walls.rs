@@ -54,6 +54,13 @@ pub struct WallSet<H: Copy + Default> {
     cand_in_face: Vec<Option<FacePlane>>,
     /// per candidate: its history key (face group offset by the mesh's)
     cand_key: Vec<u32>,
+    /// per candidate: the [`face_depth`] of `built_at` in the triangle (m) if the row found its
+    /// closest point in the face, else 0 (an upper bound of it there); a carried row's face
+    /// regions are read from it where the motion since settles them ([`carried_face`])
+    cand_depth: Vec<f64>,
+    /// m: what [`carried_face`] allows for the round-off of a face depth and of a distance
+    /// (1e-9 of the walls' largest coordinate + 1 m: some orders of magnitude above it)
+    depth_slack: f64,
     /// per particle: its centre when its candidate row was built (m)
     built_at: Vec<DVec3>,
     /// the rows of the last rebuild, per old particle index (kept rows are copied from here)
@@ -89,11 +96,46 @@ fn carry_row(built: DVec3, x_ref: DVec3, half_skin: f64) -> bool {
 }
 
 /// The plane of triangle `tri` (vertices `abc`) of `m` if the projection of `p` lies more than
-/// `skin` deep inside it: then it stays inside while the centre moves less than a skin, and the
-/// contact is a plane contact. Fresh and carried rows mark their face regions with this alone.
-fn deep_face(m: &TriMesh, tri: usize, abc: [DVec3; 3], p: DVec3, skin: f64) -> Option<FacePlane> {
+/// `skin` deep inside it (then it stays inside while the centre moves less than a skin, and the
+/// contact is a plane contact), with the depth (m). Fresh and carried rows mark their face
+/// regions by this test alone.
+fn deep_face(
+    m: &TriMesh,
+    tri: usize,
+    abc: [DVec3; 3],
+    p: DVec3,
+    skin: f64,
+) -> (Option<FacePlane>, f64) {
     let [a, b, c] = abc;
-    (face_depth(p, a, b, c, m.normals[tri]) > skin).then(|| FacePlane::of(m, tri))
+    let depth = face_depth(p, a, b, c, m.normals[tri]);
+    ((depth > skin).then(|| FacePlane::of(m, tri)), depth)
+}
+
+/// [`deep_face`]'s plane for a carried row's candidate, whose centre `p` is `moved` (m) from
+/// where the row was built, with `depth` there (m; an upper bound where the row found no face
+/// closest point): the face depth is 1-Lipschitz in the centre (the in-plane distance to an
+/// edge line, the smallest of three), so it lies within `moved` of `depth`, and where that
+/// interval, widened by `slack` for the round-off, lies wholly above or below `skin` the
+/// test's answer is known without computing it (three square roots and three divisions).
+/// Same answer as [`deep_face`] at `p`, bit for bit.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn carried_face(
+    m: &TriMesh,
+    tri: usize,
+    p: DVec3,
+    depth: f64,
+    moved: f64,
+    skin: f64,
+    slack: f64,
+) -> Option<FacePlane> {
+    if depth - moved > skin + slack {
+        Some(FacePlane::of(m, tri))
+    } else if depth + moved < skin - slack {
+        None
+    } else {
+        deep_face(m, tri, m.triangle(tri), p, skin).0
+    }
 }
 
 /// The candidate rows of the last rebuild (see [`WallSet::rebuild`]), indexed by the particle
@@ -104,6 +146,7 @@ struct OldRows {
     cand: Vec<TriRef>,
     in_face: Vec<Option<FacePlane>>,
     key: Vec<u32>,
+    depth: Vec<f64>,
     built_at: Vec<DVec3>,
 }
 
@@ -131,6 +174,11 @@ impl<H: Copy + Default> WallSet<H> {
             Some(TriangleGrid::new(&meshes, cell, reach)?)
         };
         let n = meshes.len();
+        let extent = meshes
+            .iter()
+            .flat_map(|m| &m.vertices)
+            .map(|v| v.abs().max_element())
+            .fold(0.0, f64::max);
         Ok(WallSet {
             meshes,
             mesh_is_gate,
@@ -142,6 +190,8 @@ impl<H: Copy + Default> WallSet<H> {
             cand: Vec::new(),
             cand_in_face: Vec::new(),
             cand_key: Vec::new(),
+            cand_depth: Vec::new(),
+            depth_slack: 1e-9 * (1.0 + extent),
             built_at: Vec::new(),
             old: OldRows::default(),
             rows_stale: true,
@@ -218,6 +268,7 @@ impl<H: Copy + Default> WallSet<H> {
         std::mem::swap(&mut self.cand, &mut old.cand);
         std::mem::swap(&mut self.cand_in_face, &mut old.in_face);
         std::mem::swap(&mut self.cand_key, &mut old.key);
+        std::mem::swap(&mut self.cand_depth, &mut old.depth);
         std::mem::swap(&mut self.built_at, &mut old.built_at);
         let reuse = !self.rows_stale && old.built_at.len() == n_old;
         self.rows_stale = false;
@@ -226,23 +277,26 @@ impl<H: Copy + Default> WallSet<H> {
         self.cand.clear();
         self.cand_in_face.clear();
         self.cand_key.clear();
+        self.cand_depth.clear();
         self.built_at.clear();
         self.cand_row.push(0);
         if let Some(grid) = self.grid.as_mut() {
             let (meshes, group_offset) = (&self.meshes, &self.group_offset);
             let margin = grid.margin();
+            let slack = self.depth_slack;
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
                 let o = order[i] as usize;
                 if reuse && o < n_old && carry_row(old.built_at[o], refs[i], 0.5 * skin) {
                     let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
                     self.cand.extend_from_slice(&old.cand[s..e]);
                     self.cand_key.extend_from_slice(&old.key[s..e]);
+                    self.cand_depth.extend_from_slice(&old.depth[s..e]);
                     // the face regions from the centre now, as a fresh row has them: which
                     // contacts take the plane's formula must not depend on the row's age
-                    for t in &old.cand[s..e] {
+                    let moved = p.distance(old.built_at[o]);
+                    for (t, &depth) in old.cand[s..e].iter().zip(&old.depth[s..e]) {
                         let m = &meshes[t.mesh as usize];
-                        let tri = t.tri as usize;
-                        let face = deep_face(m, tri, m.triangle(tri), *p, skin);
+                        let face = carried_face(m, t.tri as usize, *p, depth, moved, skin, slack);
                         self.cand_in_face.push(face);
                     }
                     self.built_at.push(old.built_at[o]);
@@ -270,11 +324,12 @@ impl<H: Copy + Default> WallSet<H> {
                     let (q, feature) = closest_point_on_triangle(*p, a, b, c);
                     if p.distance_squared(q) < reach * reach {
                         self.cand.push(*t);
-                        let face = match feature {
+                        let (face, depth) = match feature {
                             Feature::Face => deep_face(m, tri, [a, b, c], *p, skin),
-                            _ => None,
+                            _ => (None, 0.0),
                         };
                         self.cand_in_face.push(face);
+                        self.cand_depth.push(depth);
                         self.cand_key
                             .push(group_offset[t.mesh as usize] + m.face_group[tri]);
                     }
@@ -730,6 +785,45 @@ mod tests {
             later.len(),
         );
         assert_eq!(walls.rows_carried(), 0);
+    }
+
+    /// A carried row's face regions, read from the depth stored when the row was built where
+    /// the motion since settles them, are those the face test gives at the centre now, for
+    /// every candidate; the spheres moved by up to 0.74 skin, so that many depths lie within
+    /// that motion of the skin and take the test itself.
+    #[test]
+    fn carried_face_regions_are_the_face_test_at_the_centre_now() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let pos = near_the_walls(&f, 2000, &mut rng);
+        let n = pos.len();
+        let radius = vec![R; n];
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let mut walls = funnel_walls(&meshes);
+        walls.rebuild(&pos, &radius, &pos, SKIN, &identity, n);
+        // references within skin/2 of the rows' build (all carried), centres a further quarter
+        // skin off in a random direction
+        let refs = step_apart(&pos, &meshes, &mut rng, |u| 0.499 * SKIN * u);
+        let now = step_apart(&refs, &meshes, &mut rng, |u| 0.249 * SKIN * u);
+        walls.rebuild(&now, &radius, &refs, SKIN, &identity, n);
+        assert_eq!(walls.rows_carried(), n);
+        let (mut deep, mut near) = (0, 0);
+        for (i, p) in now.iter().enumerate() {
+            let (s, e) = (walls.cand_row[i] as usize, walls.cand_row[i + 1] as usize);
+            let moved = p.distance(walls.built_at[i]);
+            for k in s..e {
+                let t = walls.cand[k];
+                let m = &meshes[t.mesh as usize];
+                let tri = t.tri as usize;
+                let (want, _) = deep_face(m, tri, m.triangle(tri), *p, SKIN);
+                assert_eq!(walls.cand_in_face[k], want, "sphere {i}, candidate {k}");
+                deep += usize::from(want.is_some());
+                // a depth that the stored one and the motion do not settle
+                near += usize::from((walls.cand_depth[k] - SKIN).abs() <= moved);
+            }
+        }
+        assert!(deep > 500 && near > 50, "{deep} deep, {near} near the skin");
     }
 
     /// After a partial list rebuild a sphere's reference may be a quarter skin from its
