@@ -787,21 +787,36 @@ mod tests {
         assert_eq!(walls.rows_carried(), 0);
     }
 
+    /// The funnel's meshes, spheres of radius R near them (about 2000 tries from `seed`) and
+    /// their walls with rows built, with the random generator to move the spheres on.
+    fn built_near_the_walls(
+        seed: u64,
+    ) -> (
+        Vec<TriMesh>,
+        rand_chacha::ChaCha8Rng,
+        Vec<DVec3>,
+        WallSet<()>,
+    ) {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let pos = near_the_walls(&f, 2000, &mut rng);
+        let n = pos.len();
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let mut walls = funnel_walls(&meshes);
+        walls.rebuild(&pos, &vec![R; n], &pos, SKIN, &identity, n);
+        (meshes, rng, pos, walls)
+    }
+
     /// A carried row's face regions, read from the depth stored when the row was built where
     /// the motion since settles them, are those the face test gives at the centre now, for
     /// every candidate; the spheres moved by up to 0.74 skin, so that many depths lie within
     /// that motion of the skin and take the test itself.
     #[test]
     fn carried_face_regions_are_the_face_test_at_the_centre_now() {
-        let f = VFunnel::default();
-        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
-        let pos = near_the_walls(&f, 2000, &mut rng);
+        let (meshes, mut rng, pos, mut walls) = built_near_the_walls(13);
         let n = pos.len();
-        let radius = vec![R; n];
-        let identity: Vec<u32> = (0..n as u32).collect();
-        let mut walls = funnel_walls(&meshes);
-        walls.rebuild(&pos, &radius, &pos, SKIN, &identity, n);
+        let (radius, identity) = (vec![R; n], (0..n as u32).collect::<Vec<u32>>());
         // references within skin/2 of the rows' build (all carried), centres a further quarter
         // skin off in a random direction
         let refs = step_apart(&pos, &meshes, &mut rng, |u| 0.499 * SKIN * u);
@@ -832,15 +847,9 @@ mod tests {
     /// next rebuild (the centre within skin/2 of its reference).
     #[test]
     fn rows_carried_by_the_reference_give_the_contacts_of_fresh_rows() {
-        let f = VFunnel::default();
-        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
-        let pos = near_the_walls(&f, 2000, &mut rng);
+        let (meshes, mut rng, pos, mut walls) = built_near_the_walls(12);
         let n = pos.len();
-        let radius = vec![R; n];
-        let identity: Vec<u32> = (0..n as u32).collect();
-        let mut walls = funnel_walls(&meshes);
-        walls.rebuild(&pos, &radius, &pos, SKIN, &identity, n);
+        let (radius, identity) = (vec![R; n], (0..n as u32).collect::<Vec<u32>>());
         // references: the even spheres' just under skin/2 towards the walls from where their
         // rows were built, the odd ones' 0.6 skin away; the centres a further quarter skin
         // towards the walls (0.74 skin from the even rows' build)
