@@ -118,7 +118,6 @@ fn deep_face(
 /// interval, widened by `slack` for the round-off, lies wholly above or below `skin` the
 /// test's answer is known without computing it (three square roots and three divisions).
 /// Same answer as [`deep_face`] at `p`, bit for bit.
-#[allow(clippy::too_many_arguments)]
 #[inline]
 fn carried_face(
     m: &TriMesh,
