@@ -29,7 +29,7 @@
 
 #![cfg(target_arch = "x86_64")]
 
-use super::avx512_pairs::LawConsts;
+use super::avx512_pairs::{EqualSpheres, LawConsts};
 use super::force_pass::{PassInput, PassOutput};
 use super::pair_sums;
 use crate::laws::hertz_mindlin::SQRT_5_6;
@@ -108,40 +108,16 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
-    // equal spheres of one material: a code path of their own, with the radius, the mass and
-    // the scalar code's quotients of equal inputs taken once per pass (as one path with a
-    // run-time choice, the compiler took both sides' quotients for every vector: four
-    // divisions more), and the law's constants read as they were broadcast
-    match inp.uniform {
-        Some((r, m)) if props.n_materials() == 1 => {
-            let eq = EqualSpheres {
-                r: _mm256_set1_pd(r),
-                m: _mm256_set1_pd(m),
-                r_eff: _mm256_set1_pd(r * r / (r + r)),
-                m_eff: _mm256_set1_pd(m * m / (m + m)),
-            };
+    // equal spheres of one material: a code path of their own (see [`EqualSpheres`])
+    match EqualSpheres::of(props, inp, |x| _mm256_set1_pd(x)) {
+        Some(eq) => {
             pairs::<KEEP_ATTRACTIVE, SPILL, true>(props, inp, &eq, row, nbr, owner, hist, out)
         }
-        _ => {
-            let zero = _mm256_setzero_pd();
-            let eq = EqualSpheres {
-                r: zero,
-                m: zero,
-                r_eff: zero,
-                m_eff: zero,
-            };
+        None => {
+            let eq = EqualSpheres::unused(_mm256_setzero_pd());
             pairs::<KEEP_ATTRACTIVE, SPILL, false>(props, inp, &eq, row, nbr, owner, hist, out)
         }
     }
-}
-
-/// The radius (m), mass (kg), effective radius r r / (r + r) and effective mass m m / (m + m)
-/// of equal spheres (of one material), in every lane.
-struct EqualSpheres {
-    r: __m256d,
-    m: __m256d,
-    r_eff: __m256d,
-    m_eff: __m256d,
 }
 
 /// [`hertz_history_pairs`], for equal spheres of one material (`EQUAL`, whose values `eq`
@@ -151,7 +127,7 @@ struct EqualSpheres {
 unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     props: &PropTable,
     inp: &PassInput<'_>,
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m256d>,
     row: &[u32],
     nbr: &[u32],
     owner: &[u32],
@@ -223,7 +199,7 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
 unsafe fn scan_vector<const EQUAL: bool>(
     q: &mut Queue,
     inp: &PassInput<'_>,
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m256d>,
     pos: *const f64,
     hist: *mut f64,
     k_rel: usize,
@@ -295,7 +271,7 @@ type Lanes = pair_sums::Lanes<LANES>;
 unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     q: &Queue,
     single: &[__m256d; 6],
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m256d>,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
@@ -474,7 +450,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     c: usize,
     m: usize,
     single: &[__m256d; 6],
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m256d>,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,

@@ -118,40 +118,53 @@ pub unsafe fn hertz_history_pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool
     hist: *mut f64,
     out: &mut PassOutput<'_>,
 ) {
-    // equal spheres of one material: a code path of their own, with the radius, the mass and
-    // the scalar code's quotients of equal inputs taken once per pass and the law's constants
-    // read as they were broadcast (as in the AVX2 kernel, where a run-time choice per vector
-    // had the compiler take both sides' quotients and copy the constants to the stack)
-    match inp.uniform {
-        Some((r, m)) if props.n_materials() == 1 => {
-            let eq = EqualSpheres {
-                r: _mm512_set1_pd(r),
-                m: _mm512_set1_pd(m),
-                r_eff: _mm512_set1_pd(r * r / (r + r)),
-                m_eff: _mm512_set1_pd(m * m / (m + m)),
-            };
+    // equal spheres of one material: a code path of their own (see [`EqualSpheres`])
+    match EqualSpheres::of(props, inp, |x| _mm512_set1_pd(x)) {
+        Some(eq) => {
             pairs::<KEEP_ATTRACTIVE, SPILL, true>(props, inp, &eq, row, nbr, owner, hist, out)
         }
-        _ => {
-            let zero = _mm512_setzero_pd();
-            let eq = EqualSpheres {
-                r: zero,
-                m: zero,
-                r_eff: zero,
-                m_eff: zero,
-            };
+        None => {
+            let eq = EqualSpheres::unused(_mm512_setzero_pd());
             pairs::<KEEP_ATTRACTIVE, SPILL, false>(props, inp, &eq, row, nbr, owner, hist, out)
         }
     }
 }
 
 /// The radius (m), mass (kg), effective radius r r / (r + r) and effective mass m m / (m + m)
-/// of equal spheres (of one material), in every lane.
-struct EqualSpheres {
-    r: __m512d,
-    m: __m512d,
-    r_eff: __m512d,
-    m_eff: __m512d,
+/// of equal spheres of one material, in every lane of a vector `V`: the vector kernels' own code
+/// path for them takes these once per pass, the quotients as the scalar code takes them of equal
+/// inputs, and reads the law's constants as broadcast (with a run-time choice per vector the
+/// compiler took both sides' quotients and copied the constants to the stack: AVX2,
+/// 2026-12-22).
+pub(super) struct EqualSpheres<V> {
+    pub r: V,
+    pub m: V,
+    pub r_eff: V,
+    pub m_eff: V,
+}
+
+impl<V: Copy> EqualSpheres<V> {
+    /// The values broadcast by `splat` if every sphere of the pass has the same radius and
+    /// mass and there is one material, else `None`.
+    pub fn of(props: &PropTable, inp: &PassInput<'_>, splat: impl Fn(f64) -> V) -> Option<Self> {
+        let (r, m) = inp.uniform.filter(|_| props.n_materials() == 1)?;
+        Some(EqualSpheres {
+            r: splat(r),
+            m: splat(m),
+            r_eff: splat(r * r / (r + r)),
+            m_eff: splat(m * m / (m + m)),
+        })
+    }
+
+    /// Placeholder values for the code path of unequal spheres, which reads none of them.
+    pub fn unused(zero: V) -> Self {
+        EqualSpheres {
+            r: zero,
+            m: zero,
+            r_eff: zero,
+            m_eff: zero,
+        }
+    }
 }
 
 /// [`hertz_history_pairs`], for equal spheres of one material (`EQUAL`, whose values `eq`
@@ -161,7 +174,7 @@ struct EqualSpheres {
 unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     props: &PropTable,
     inp: &PassInput<'_>,
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m512d>,
     row: &[u32],
     nbr: &[u32],
     owner: &[u32],
@@ -217,7 +230,7 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
 unsafe fn scan_vector<const EQUAL: bool, const ALL: bool>(
     q: &mut Queue,
     inp: &PassInput<'_>,
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m512d>,
     pos: *const f64,
     hist: *mut f64,
     owner: &[u32],
@@ -306,7 +319,7 @@ type Lanes = pair_sums::Lanes<LANES>;
 unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: bool>(
     q: &Queue,
     single: &[__m512d; 6],
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m512d>,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
@@ -547,7 +560,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     c: usize,
     mask: __mmask8,
     single: &[__m512d; 6],
-    eq: &EqualSpheres,
+    eq: &EqualSpheres<__m512d>,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
