@@ -15,7 +15,8 @@ use common::{gate_small_packed, gate_small_setup, Frictional, FRICTIONAL};
 use freshdem::engine::{KernelChoice, PairKernel, Sphere, World};
 use freshdem::laws::*;
 use freshdem::run::native::{build_world, insertion_spheres};
-use freshdem::scene::Setup;
+use freshdem::scene::{load_scene, Setup};
+use std::path::Path;
 use std::process::Command;
 
 fn with_kernel<M: ContactLaw>(
@@ -190,6 +191,41 @@ fn the_vector_kernel_gives_the_scalar_bits_with_unequal_spheres() {
         let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, 1);
         let touching = assert_same_bits(&mut s, &mut v, 100, 400);
         assert!(touching > 500 * 200, "too few contacts: {touching}");
+    }
+}
+
+/// A fill large enough for the kernels to prefetch the partners' data
+/// ([`freshdem::engine::PREFETCH_FROM_SPHERES`]): the small funnel's scene with 20,000 finer
+/// spheres, each 12% larger than its insertion site so that every lattice neighbour touches at
+/// the start. Same bits on one thread and on two (where a partner past the first range is not
+/// prefetched).
+#[test]
+fn the_vector_kernel_gives_the_scalar_bits_in_a_fill_large_enough_to_prefetch() {
+    let mut scene = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
+    let n = 20_000;
+    let p = &mut scene.scene.particles;
+    p.radius = Some(p.radius.unwrap() * (p.count.unwrap() as f64 / n as f64).cbrt());
+    p.count = Some(n);
+    scene.scene.time.dt = None;
+    scene.scene.time.dt_fraction = Some(0.13);
+    let setup = Setup::new(&scene).unwrap();
+    let mut spheres = insertion_spheres(&setup);
+    assert!(spheres.len() >= freshdem::engine::PREFETCH_FROM_SPHERES);
+    for s in &mut spheres {
+        s.radius *= 1.12;
+    }
+    for kernel in vector_kernels_here(&setup, FRICTIONAL) {
+        for threads in [1, 2] {
+            let mut s = with_kernel(&setup, FRICTIONAL, &spheres, PairKernel::Scalar, threads);
+            let mut v = with_kernel(&setup, FRICTIONAL, &spheres, kernel, threads);
+            let touching = assert_same_bits(&mut s, &mut v, 150, 0);
+            println!(
+                "MEASURED {} on {threads} thread(s), {n} spheres: {touching} contact-steps \
+                 with history over 150 steps: identical bits",
+                kernel.name()
+            );
+            assert!(touching > 150 * n, "too few contacts: {touching}");
+        }
     }
 }
 

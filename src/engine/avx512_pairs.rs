@@ -31,6 +31,7 @@
 #![cfg(target_arch = "x86_64")]
 
 use super::force_pass::{PassInput, PassOutput};
+use super::pair_prefetch::PartnerPrefetch;
 use super::pair_sums;
 use crate::laws::hertz_mindlin::SQRT_5_6;
 use crate::laws::{PairProps, PropTable};
@@ -199,8 +200,11 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     // the entries of the range eight at a time, across row ends (a branch per row end would
     // be mispredicted about once per row)
     let (first, last) = (row[lo] as usize, row[hi] as usize);
+    // in a large fill, the partners' data of the entries ahead (see [`PartnerPrefetch`])
+    let prefetch = PartnerPrefetch::new(inp, out);
     let mut k = first;
     while k < last {
+        prefetch.partners::<LANES>(nbr, k);
         let m = (last - k).min(LANES);
         if m == LANES {
             scan_vector::<EQUAL, true>(&mut q, inp, eq, pos, hist, owner, nbr, k, hist_base, 0xff);

@@ -23,6 +23,7 @@ pub mod force_pass;
 pub mod kernel; // performance issue
 mod kick_check; // tests of the vector kicks
 pub mod neighbour;
+mod pair_prefetch; // performance issue: the vector kernels' partners fetched ahead
 mod pair_sums; // performance issue: the vector kernels' force sums
 mod partial_rebuild; // performance issue: only the movers' pairs scanned again
 pub mod particles;
@@ -34,6 +35,8 @@ pub mod watchdog;
 pub mod world;
 
 pub use kernel::{KernelChoice, PairKernel};
+#[cfg(target_arch = "x86_64")]
+pub use pair_prefetch::FROM_SPHERES as PREFETCH_FROM_SPHERES;
 pub use particles::{Particles, Sphere};
 pub use watchdog::{Watchdog, WatchdogError};
 pub use world::{Exit, World};
