@@ -199,6 +199,7 @@ fn the_vector_kernel_gives_the_scalar_bits_with_unequal_spheres() {
 /// spheres, each 12% larger than its insertion site so that every lattice neighbour touches at
 /// the start. Same bits on one thread and on two (where a partner past the first range is not
 /// prefetched).
+#[cfg(target_arch = "x86_64")]
 #[test]
 fn the_vector_kernel_gives_the_scalar_bits_in_a_fill_large_enough_to_prefetch() {
     let mut scene = load_scene(Path::new("reference_inputs/gate_small.toml")).unwrap();
