@@ -64,7 +64,7 @@ fn assert_same_bits<M: ContactLaw>(
     closed: usize,
     open: usize,
 ) -> usize {
-    let mut touching = 0;
+    let (mut touching, mut slots) = (0, 0);
     for k in 0..closed + open {
         if k == closed {
             a.open_gate();
@@ -85,6 +85,14 @@ fn assert_same_bits<M: ContactLaw>(
             a.nlist.hist == b.nlist.hist,
             "histories differ after step {k}"
         );
+        // the wall contacts too, those of the face slots with them
+        let walls = |w: &World<M>| {
+            let c = w.walls.contacts();
+            c.map(|c| (c.particle, c.key, c.overlap.to_bits(), c.hist))
+                .collect::<Vec<_>>()
+        };
+        assert!(walls(a) == walls(b), "wall contacts differ after step {k}");
+        slots += a.walls.face_slots();
         touching += a
             .nlist
             .hist
@@ -92,6 +100,10 @@ fn assert_same_bits<M: ContactLaw>(
             .filter(|h| **h != Default::default())
             .count();
     }
+    assert!(
+        slots > 0,
+        "no sphere had a face slot: their wall path was not compared"
+    );
     touching
 }
 

@@ -73,6 +73,8 @@ pub struct WallQueue {
     pub hist: [Vec<f64>; 3],
     pub force: [Vec<f64>; 3],
     pub torque: [Vec<f64>; 3],
+    /// the face slot of each entry after the general path's ([`super::face_slots`])
+    pub slot: Vec<u32>,
 }
 
 impl WallQueue {
@@ -138,6 +140,26 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     if (inp.vector || inp.avx2) && vector_walls::<M>(props, inp, geom, pass, out) {
         return;
     }
+    // the face slots: one plane contact at most, on the slot's history
+    pass.slots
+        .for_each_touching(inp.pos, inp.radius, |_, i, normal, delta, hist| {
+            let ri = inp.radius[i];
+            let kin = ContactKinematics {
+                n: normal,
+                delta,
+                r_eff: ri,
+                m_eff: inp.mass[i],
+                v_rel: inp.vel[i],
+                c_i: ri - 0.5 * delta,
+                c_j: 0.0,
+                omega_i: inp.omega[i],
+                omega_j: DVec3::ZERO,
+            };
+            let r = law.contact(props.wall(inp.material[i] as usize), &kin, hist, dt);
+            // as the general path's sum over one contact, from + 0
+            out.force[i - lo] += DVec3::ZERO + r.force_i;
+            out.torque[i - lo] += DVec3::ZERO + r.torque_i;
+        });
     let mut wall_contacts = |i: usize| {
         let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
         let (vi, wi) = (inp.vel[i], inp.omega[i]);
@@ -169,8 +191,8 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
             out.torque[i - lo] += t;
         }
     };
-    // only the particles that can touch a wall, as in the vector path
-    match geom.reachable(lo, hi) {
+    // only the other particles that can touch a wall, as in the vector path
+    match geom.general(lo, hi) {
         Some(reach) => reach.iter().for_each(|&i| wall_contacts(i as usize)),
         _ => (lo..hi).for_each(wall_contacts),
     }
@@ -330,13 +352,40 @@ fn vector_walls<M: ContactLaw>(
                 q.push(i, touch.normal, touch.overlap, h);
             });
         };
-        // only the particles that can touch a wall (no branch per particle that cannot)
-        match geom.reachable(lo, hi) {
+        // only the other particles that can touch a wall (no branch per particle that cannot)
+        match geom.general(lo, hi) {
             Some(reach) => reach.iter().for_each(|&i| geometry(i as usize)),
             _ => (lo..hi).for_each(geometry),
         }
         use super::{avx2_walls as avx2, avx512_walls as avx512};
         let wall = props.wall(0);
+        // then the face slots' contacts (no sphere is in both): with AVX-512 the plane test
+        // and the law in one kernel, with AVX2 queued after the general path's
+        let general = q.particle.len();
+        q.slot.clear();
+        if inp.vector {
+            let (slots, force, torque) = (&mut pass.slots, &mut *out.force, &mut *out.torque);
+            // SAFETY: the caller checked the CPU; HistOf<M> is three f64 (checked above,
+            // repr(C)); the slots are this pass's spheres, one each
+            unsafe {
+                match keep_attractive {
+                    true => {
+                        avx512::hertz_history_slots::<true, _>(wall, inp, slots, lo, force, torque)
+                    }
+                    false => {
+                        avx512::hertz_history_slots::<false, _>(wall, inp, slots, lo, force, torque)
+                    }
+                }
+            }
+        } else {
+            pass.slots
+                .for_each_touching(inp.pos, inp.radius, |k, i, n, delta, hist| {
+                    // SAFETY: HistOf<M> is three f64 (checked above, repr(C))
+                    let h = unsafe { *(hist as *const HistOf<M> as *const [f64; 3]) };
+                    q.push(i, n, delta, h);
+                    q.slot.push(k as u32);
+                });
+        }
         // SAFETY: the caller set `vector` or `avx2` only after that kernel's `cpu_supports()`;
         // the queue's particles are of this pass's range
         unsafe {
@@ -347,13 +396,20 @@ fn vector_walls<M: ContactLaw>(
                 (false, false) => avx2::hertz_history_walls::<false>(wall, inp, q),
             }
         }
-        // one queue entry per contact pushed, in order
+        // one queue entry per contact pushed, in order: the general path's, then the slots'
         for (k, c) in pass.contacts_since(first).iter_mut().enumerate() {
             let h = [q.hist[0][k], q.hist[1][k], q.hist[2][k]];
             // SAFETY: as above
             unsafe { *(&mut c.hist as *mut HistOf<M> as *mut [f64; 3]) = h };
         }
-        // the queue is in particle order: one sum per sphere in contact
+        for (k, &slot) in (general..).zip(&q.slot) {
+            let h = [q.hist[0][k], q.hist[1][k], q.hist[2][k]];
+            let hist = pass.slots.hist_mut(slot as usize);
+            // SAFETY: as above
+            unsafe { *(hist as *mut HistOf<M> as *mut [f64; 3]) = h };
+        }
+        // the general path's entries and then the slots' are each in particle order, and no
+        // sphere is in both: one sum per sphere in contact
         let mut k = 0;
         while k < q.particle.len() {
             let i = q.particle[k];

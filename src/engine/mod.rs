@@ -19,6 +19,7 @@ pub mod avx512_scan; // performance issue: the vector distance test of the list 
 pub mod avx512_walls; // performance issue: the vector wall contact law
 pub mod bonds; // bonds issue
 pub mod clumps; // bonds issue
+pub mod face_slots; // performance issue: wall contacts read from a plane, history kept per sphere
 pub mod force_pass;
 pub mod kernel; // performance issue
 mod kick_check; // tests of the vector kicks

@@ -2,6 +2,7 @@
 //! rebuilt with the neighbour list, and particle–wall contact history keyed by (particle, face
 //! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
 
+use super::face_slots::{FaceSlots, SlotsPart};
 use crate::geometry::closest::{closest_point_on_triangle, Feature};
 use crate::geometry::contact::{face_depth, sphere_mesh_contacts_in_faces, FacePlane, WallHit};
 use crate::geometry::mesh::TriMesh;
@@ -71,6 +72,11 @@ pub struct WallSet<H: Copy + Default> {
     rows_carried: usize,
     /// the particles with at least one candidate triangle, increasing
     with_cand: Vec<u32>,
+    /// those of them without a face slot: the general path's
+    with_general: Vec<u32>,
+    /// the spheres whose row is one candidate deep in its face, with their contact history
+    /// (scenes without planes; [`super::face_slots`])
+    slots: FaceSlots<H>,
     /// contacts of the current step, sorted by particle: those of the particles below
     /// `contacts_split` here, the rest in `contacts_b` (a split pass leaves each thread's
     /// contacts where it wrote them: joining them would move the second thread's to the first
@@ -196,6 +202,8 @@ impl<H: Copy + Default> WallSet<H> {
             rows_stale: true,
             rows_carried: 0,
             with_cand: Vec::new(),
+            with_general: Vec::new(),
+            slots: FaceSlots::default(),
             contacts: Vec::new(),
             prev: Vec::new(),
             hits: Vec::new(),
@@ -226,6 +234,7 @@ impl<H: Copy + Default> WallSet<H> {
             changed = true;
         }
         self.rows_stale |= changed;
+        self.slots.deactivate(&self.mesh_active);
         changed
     }
 
@@ -349,6 +358,7 @@ impl<H: Copy + Default> WallSet<H> {
             self.new_of_old[old as usize] = new as u32;
         }
         self.join_contacts();
+        self.slots.append_contacts(&mut self.contacts);
         let map = &self.new_of_old;
         self.contacts.retain_mut(|c| {
             let n = map.get(c.particle as usize).copied().unwrap_or(u32::MAX);
@@ -357,6 +367,31 @@ impl<H: Copy + Default> WallSet<H> {
         });
         // stable: keeps the key order within a particle
         self.contacts.sort_by_key(|c| c.particle);
+        self.make_slots(radius);
+    }
+
+    /// A face slot for each sphere whose new row the pass would read as a plane (one
+    /// candidate deep in its face, a usable radius), with the history of its contact of the
+    /// last step, which leaves the general list; the others are the general path's. Planes
+    /// are tested for every sphere, so a scene with planes keeps all in the general path.
+    fn make_slots(&mut self, radius: &[f64]) {
+        self.slots.clear();
+        self.with_general.clear();
+        for &i in &self.with_cand {
+            let i = i as usize;
+            let s = self.cand_row[i] as usize;
+            let one = self.cand_row[i + 1] as usize == s + 1;
+            let usable = radius[i].is_finite() && radius[i] > 0.0 && self.planes.is_empty();
+            let active = self.mesh_active[self.cand[s].mesh as usize];
+            match self.cand_in_face[s] {
+                Some(plane) if one && usable && active => {
+                    let (key, mesh) = (self.cand_key[s], self.cand[s].mesh);
+                    self.slots.push(i as u32, plane, key, mesh);
+                }
+                _ => self.with_general.push(i as u32),
+            }
+        }
+        self.slots.take_histories(&mut self.contacts);
     }
 
     /// How many spheres' candidate rows the last [`Self::rebuild`] carried over.
@@ -369,14 +404,31 @@ impl<H: Copy + Default> WallSet<H> {
         &self.cand_row
     }
 
-    /// The contacts of the current step, sorted by particle.
-    pub fn contacts(&self) -> impl Iterator<Item = &WallContact<H>> + '_ {
-        self.contacts.iter().chain(&self.contacts_b)
+    /// The contacts of the current step, sorted by particle (the general path's and the face
+    /// slots', merged).
+    pub fn contacts(&self) -> impl Iterator<Item = WallContact<H>> + '_ {
+        let mut general = self
+            .contacts
+            .iter()
+            .chain(&self.contacts_b)
+            .copied()
+            .peekable();
+        let mut slots = self.slots.contacts().peekable();
+        std::iter::from_fn(move || match (general.peek(), slots.peek()) {
+            (Some(g), Some(s)) if s.particle < g.particle => slots.next(),
+            (Some(_), _) => general.next(),
+            (None, _) => slots.next(),
+        })
     }
 
     /// How many contacts the current step has.
     pub fn contact_count(&self) -> usize {
-        self.contacts.len() + self.contacts_b.len()
+        self.contacts.len() + self.contacts_b.len() + self.slots.contact_count()
+    }
+
+    /// How many spheres have a face slot (until the next rebuild).
+    pub fn face_slots(&self) -> usize {
+        self.slots.len()
     }
 
     /// Moves the contacts of a split pass's second thread after the first's.
@@ -423,18 +475,22 @@ impl<H: Copy + Default> WallSet<H> {
             cand_in_face: &self.cand_in_face,
             cand_key: &self.cand_key,
             with_cand: &self.with_cand,
+            with_general: &self.with_general,
         };
+        let (slots_a, slots_b) = self.slots.split(at);
         let a = WallPass {
             prev: prev_a,
             cursor: 0,
             out: &mut self.contacts,
             hits: &mut self.hits,
+            slots: slots_a,
         };
         let b = WallPass {
             prev: prev_b,
             cursor: 0,
             out: &mut self.contacts_b,
             hits: &mut self.hits_b,
+            slots: slots_b,
         };
         (geom, a, b)
     }
@@ -452,6 +508,7 @@ pub struct WallGeom<'a> {
     cand_in_face: &'a [Option<FacePlane>],
     cand_key: &'a [u32],
     with_cand: &'a [u32],
+    with_general: &'a [u32],
 }
 
 impl WallGeom<'_> {
@@ -462,11 +519,24 @@ impl WallGeom<'_> {
         if self.planes.iter().any(|p| p.active) {
             return None;
         }
-        let w = self.with_cand;
-        let a = w.partition_point(|&i| (i as usize) < lo);
-        let b = w.partition_point(|&i| (i as usize) < hi);
-        Some(&w[a..b])
+        Some(in_range(self.with_cand, lo, hi))
     }
+
+    /// [`Self::reachable`] without the spheres of the face slots, whose contacts
+    /// [`WallPass::slots`] gives: the spheres [`WallPass::for_each_contact`] is for.
+    pub fn general(&self, lo: usize, hi: usize) -> Option<&[u32]> {
+        if self.planes.iter().any(|p| p.active) {
+            return None;
+        }
+        Some(in_range(self.with_general, lo, hi))
+    }
+}
+
+/// The entries of the increasing list `w` in `lo..hi`.
+fn in_range(w: &[u32], lo: usize, hi: usize) -> &[u32] {
+    let a = w.partition_point(|&i| (i as usize) < lo);
+    let b = w.partition_point(|&i| (i as usize) < hi);
+    &w[a..b]
 }
 
 /// One thread's share of a force pass: its particles in increasing order, the contacts of the
@@ -476,6 +546,8 @@ pub struct WallPass<'a, H> {
     cursor: usize,
     out: &'a mut Vec<WallContact<H>>,
     hits: &'a mut Vec<WallHit>,
+    /// the face slots of this share's spheres
+    pub slots: SlotsPart<'a, H>,
 }
 
 impl<H: Copy + Default> WallPass<'_, H> {
@@ -805,6 +877,94 @@ mod tests {
         let mut walls = funnel_walls(&meshes);
         walls.rebuild(&pos, &vec![R; n], &pos, SKIN, &identity, n);
         (meshes, rng, pos, walls)
+    }
+
+    /// One force pass's wall contacts of spheres at `pos` on `w`, each history counting the
+    /// steps in a row its contact has lasted: the face slots' and the general path's, as the
+    /// force pass takes them. As (sphere, key, overlap bits, history), in sphere order.
+    fn counted_pass(w: &mut WallSet<u32>, pos: &[DVec3]) -> Vec<(u32, u32, u64, u32)> {
+        w.begin_pass();
+        let (geom, mut pass) = w.pass();
+        let radius = vec![R; pos.len()];
+        let count = |h: &mut u32| *h += 1;
+        pass.slots
+            .for_each_touching(pos, &radius, |_, _, _, _, h| count(h));
+        for &i in geom.general(0, pos.len()).unwrap() {
+            let i = i as usize;
+            pass.for_each_contact(&geom, i, pos[i], R, |_, h| count(h));
+        }
+        let c = w
+            .contacts()
+            .map(|c| (c.particle, c.key, c.overlap.to_bits(), c.hist));
+        c.collect()
+    }
+
+    /// The face slots (spheres whose row is one candidate deep in its face) give the contacts
+    /// and histories the general path gives them, step by step, through rebuilds that
+    /// re-order the spheres, drop one, and move spheres between the slots and the general
+    /// path. The general path alone is what a scene with a plane takes (here one inactive).
+    #[test]
+    fn face_slots_give_the_general_paths_contacts_and_histories() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut pos = near_the_walls(&f, 2000, &mut rng);
+        let mut vel: Vec<DVec3> = (0..pos.len())
+            .map(|_| (DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5).normalize() * 0.05 * SKIN)
+            .collect();
+        let far = Plane {
+            point: DVec3::splat(10.0),
+            normal: DVec3::Z,
+            gate: false,
+            active: false,
+        };
+        let make = |planes: Vec<Plane>| {
+            WallSet::<u32>::new(
+                meshes.clone(),
+                vec![false, true],
+                planes,
+                2.0 * R + SKIN,
+                R + SKIN,
+            )
+            .unwrap()
+        };
+        let (mut slotted, mut general) = (make(Vec::new()), make(vec![far]));
+        let (mut carried, mut slots, mut contacts) = (0, 0, 0);
+        for step in 0..40 {
+            if step % 5 == 0 {
+                // re-ordered (reversed), and one sphere dropped at the second rebuild
+                let n_old = pos.len();
+                let keep = n_old - usize::from(step == 5);
+                let order: Vec<u32> = (0..keep as u32).rev().collect();
+                pos = order.iter().map(|&o| pos[o as usize]).collect();
+                vel = order.iter().map(|&o| vel[o as usize]).collect();
+                let radius = vec![R; pos.len()];
+                for w in [&mut slotted, &mut general] {
+                    w.rebuild(&pos, &radius, &pos, SKIN, &order, n_old);
+                }
+                assert_eq!(general.face_slots(), 0);
+                slots += slotted.face_slots();
+            }
+            let (a, b) = (
+                counted_pass(&mut slotted, &pos),
+                counted_pass(&mut general, &pos),
+            );
+            if a != b {
+                let at = a.iter().zip(&b).position(|(x, y)| x != y);
+                let (na, nb) = (a.len(), b.len());
+                panic!("step {step}: {na} and {nb} contacts, the first difference at {at:?}");
+            }
+            contacts += a.len();
+            carried += a.iter().filter(|c| c.3 > 5).count();
+            for (p, v) in pos.iter_mut().zip(&vel) {
+                *p += *v;
+            }
+        }
+        assert!(
+            slots > 8 * 500 && contacts > 40 * 500,
+            "{slots} slots, {contacts} contacts"
+        );
+        assert!(carried > 1000, "{carried} contacts older than a rebuild");
     }
 
     /// A carried row's face regions, read from the depth stored when the row was built where
