@@ -157,7 +157,7 @@ impl<H: Copy + Default> FaceSlots<H> {
 }
 
 impl<H: Copy + Default> SlotsPart<'_, H> {
-    /// Tests each slot's plane at the spheres' centres now: `f(slot, sphere, normal, overlap,
+    /// Tests each slot's plane at the spheres' centres now: `f(sphere, normal, overlap,
     /// history)` for each that touches (normal from the wall to the centre, overlap in m; `f`
     /// may update the history), in sphere order; the others' histories are reset. A centre
     /// gone non-finite gives no contact ([`FacePlane::contact`]).
@@ -166,7 +166,7 @@ impl<H: Copy + Default> SlotsPart<'_, H> {
         &mut self,
         pos: &[DVec3],
         radius: &[f64],
-        mut f: impl FnMut(usize, usize, DVec3, f64, &mut H),
+        mut f: impl FnMut(usize, DVec3, f64, &mut H),
     ) {
         for k in 0..self.particle.len() {
             let i = self.particle[k] as usize;
@@ -178,7 +178,7 @@ impl<H: Copy + Default> SlotsPart<'_, H> {
             match plane.contact(pos[i], radius[i]) {
                 Some((normal, overlap)) => {
                     self.overlap[k] = overlap;
-                    f(k, i, normal, overlap, &mut self.hist[k]);
+                    f(i, normal, overlap, &mut self.hist[k]);
                 }
                 None => {
                     self.overlap[k] = 0.0;
@@ -186,11 +186,5 @@ impl<H: Copy + Default> SlotsPart<'_, H> {
                 }
             }
         }
-    }
-
-    /// The history of slot `k` (the AVX2 wall law writes its result here).
-    #[inline(always)]
-    pub fn hist_mut(&mut self, k: usize) -> &mut H {
-        &mut self.hist[k]
     }
 }

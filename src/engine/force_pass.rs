@@ -73,8 +73,6 @@ pub struct WallQueue {
     pub hist: [Vec<f64>; 3],
     pub force: [Vec<f64>; 3],
     pub torque: [Vec<f64>; 3],
-    /// the face slot of each entry after the general path's ([`super::face_slots`])
-    pub slot: Vec<u32>,
 }
 
 impl WallQueue {
@@ -142,7 +140,7 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     }
     // the face slots: one plane contact at most, on the slot's history
     pass.slots
-        .for_each_touching(inp.pos, inp.radius, |_, i, normal, delta, hist| {
+        .for_each_touching(inp.pos, inp.radius, |i, normal, delta, hist| {
             let ri = inp.radius[i];
             let kin = ContactKinematics {
                 n: normal,
@@ -359,32 +357,27 @@ fn vector_walls<M: ContactLaw>(
         }
         use super::{avx2_walls as avx2, avx512_walls as avx512};
         let wall = props.wall(0);
-        // then the face slots' contacts (no sphere is in both): with AVX-512 the plane test
-        // and the law in one kernel, with AVX2 queued after the general path's
-        let general = q.particle.len();
-        q.slot.clear();
-        if inp.vector {
-            let (slots, force, torque) = (&mut pass.slots, &mut *out.force, &mut *out.torque);
-            // SAFETY: the caller checked the CPU; HistOf<M> is three f64 (checked above,
-            // repr(C)); the slots are this pass's spheres, one each
-            unsafe {
-                match keep_attractive {
-                    true => {
-                        avx512::hertz_history_slots::<true, _>(wall, inp, slots, lo, force, torque)
-                    }
-                    false => {
-                        avx512::hertz_history_slots::<false, _>(wall, inp, slots, lo, force, torque)
-                    }
+        // then the face slots' contacts (no sphere is in both): the plane test and the law in
+        // one kernel
+        let (slots, force, torque) = (&mut pass.slots, &mut *out.force, &mut *out.torque);
+        // SAFETY: the caller set `vector` or `avx2` only after that kernel's `cpu_supports()`;
+        // HistOf<M> is three f64 (checked above, repr(C)); the slots are this pass's spheres,
+        // one each
+        unsafe {
+            match (keep_attractive, inp.vector) {
+                (true, true) => {
+                    avx512::hertz_history_slots::<true, _>(wall, inp, slots, lo, force, torque)
+                }
+                (false, true) => {
+                    avx512::hertz_history_slots::<false, _>(wall, inp, slots, lo, force, torque)
+                }
+                (true, false) => {
+                    avx2::hertz_history_slots::<true, _>(wall, inp, slots, lo, force, torque)
+                }
+                (false, false) => {
+                    avx2::hertz_history_slots::<false, _>(wall, inp, slots, lo, force, torque)
                 }
             }
-        } else {
-            pass.slots
-                .for_each_touching(inp.pos, inp.radius, |k, i, n, delta, hist| {
-                    // SAFETY: HistOf<M> is three f64 (checked above, repr(C))
-                    let h = unsafe { *(hist as *const HistOf<M> as *const [f64; 3]) };
-                    q.push(i, n, delta, h);
-                    q.slot.push(k as u32);
-                });
         }
         // SAFETY: the caller set `vector` or `avx2` only after that kernel's `cpu_supports()`;
         // the queue's particles are of this pass's range
@@ -396,20 +389,13 @@ fn vector_walls<M: ContactLaw>(
                 (false, false) => avx2::hertz_history_walls::<false>(wall, inp, q),
             }
         }
-        // one queue entry per contact pushed, in order: the general path's, then the slots'
+        // one queue entry per contact pushed, in order
         for (k, c) in pass.contacts_since(first).iter_mut().enumerate() {
             let h = [q.hist[0][k], q.hist[1][k], q.hist[2][k]];
             // SAFETY: as above
             unsafe { *(&mut c.hist as *mut HistOf<M> as *mut [f64; 3]) = h };
         }
-        for (k, &slot) in (general..).zip(&q.slot) {
-            let h = [q.hist[0][k], q.hist[1][k], q.hist[2][k]];
-            let hist = pass.slots.hist_mut(slot as usize);
-            // SAFETY: as above
-            unsafe { *(hist as *mut HistOf<M> as *mut [f64; 3]) = h };
-        }
-        // the general path's entries and then the slots' are each in particle order, and no
-        // sphere is in both: one sum per sphere in contact
+        // the queue is in particle order: one sum per sphere in contact
         let mut k = 0;
         while k < q.particle.len() {
             let i = q.particle[k];

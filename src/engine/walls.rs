@@ -888,7 +888,7 @@ mod tests {
         let radius = vec![R; pos.len()];
         let count = |h: &mut u32| *h += 1;
         pass.slots
-            .for_each_touching(pos, &radius, |_, _, _, _, h| count(h));
+            .for_each_touching(pos, &radius, |_, _, _, h| count(h));
         for &i in geom.general(0, pos.len()).unwrap() {
             let i = i as usize;
             pass.for_each_contact(&geom, i, pos[i], R, |_, h| count(h));
