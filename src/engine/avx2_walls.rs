@@ -1,7 +1,8 @@
 //! The particle–wall contact law of the force pass, four wall contacts per AVX2 vector: the
 //! wall law for the x86-64 CPUs without AVX-512, as [`super::avx512_walls`] is for those with.
 //!
-//! The geometry stays scalar ([`super::walls`]); the law of the contacts it finds is the AVX2
+//! The geometry stays scalar ([`super::walls`]), but for the face slots' plane test
+//! ([`hertz_history_slots`], [`super::face_slots`]); the law of the contacts it finds is the AVX2
 //! pair kernel's ([`super::avx2_pairs`]: Hertz normal part, total-history tangential part;
 //! the equations, sign convention, units and sources are there) with the wall's kinematics of
 //! [`super::force_pass::run_pass`]: `n` from the wall to the sphere centre, `delta` the

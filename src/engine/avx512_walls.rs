@@ -1,7 +1,8 @@
 //! The particle–wall contact law of the force pass, eight wall contacts per AVX-512 vector.
 //!
 //! The geometry (which triangles and planes a sphere touches, with the normal and the overlap)
-//! stays scalar ([`super::walls`]); the law of the contacts it finds, the Hertz normal part with
+//! stays scalar ([`super::walls`]), but for the face slots' plane test, which
+//! [`hertz_history_slots`] runs with the law in one pass ([`super::face_slots`]); the law of the contacts it finds, the Hertz normal part with
 //! the total-history tangential part, is the pair kernel's ([`super::avx512_pairs`], the
 //! equations and their sources are there) with the wall's kinematics of
 //! [`super::force_pass::run_pass`]: `n` from the wall to the sphere centre, `delta` the overlap

@@ -1,6 +1,8 @@
 //! Walls: triangle meshes (binned in a grid) and infinite planes, per-particle candidate lists
 //! rebuilt with the neighbour list, and particle–wall contact history keyed by (particle, face
-//! group) so that a sphere sliding across a flat wall made of several triangles keeps it.
+//! group) so that a sphere sliding across a flat wall made of several triangles keeps it. The
+//! spheres whose row is one triangle deep in its face keep their contact in a face slot
+//! ([`super::face_slots`]) instead of the per-step contact list.
 
 use super::face_slots::{FaceSlots, SlotsPart};
 use crate::geometry::closest::{closest_point_on_triangle, Feature};
