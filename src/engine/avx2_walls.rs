@@ -20,6 +20,32 @@ use crate::laws::PairProps;
 use core::arch::x86_64::*;
 use glam::DVec3;
 
+/// The wall's kinematics of the scalar law (module doc) for the unit normals `n` and the
+/// overlaps `delta` (m) of the spheres `idx` with radii `ri` and masses `mi`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn wall_kinematics(
+    n: [__m256d; 3],
+    delta: __m256d,
+    ri: __m256d,
+    mi: __m256d,
+    idx: &[i32; LANES],
+    inp: &PassInput<'_>,
+) -> Kinematics {
+    let zero = _mm256_setzero_pd();
+    Kinematics {
+        n,
+        delta,
+        r_eff: ri,
+        m_eff: mi,
+        v_rel: load3(idx, inp.vel.as_ptr() as *const f64),
+        c_i: _mm256_sub_pd(ri, _mm256_mul_pd(_mm256_set1_pd(0.5), delta)),
+        c_j: zero,
+        wi: load3(idx, inp.omega.as_ptr() as *const f64),
+        wj: [zero; 3],
+    }
+}
+
 /// Evaluates the law of every contact in `q` with the wall properties `wall`: the new
 /// tangential histories go back into `q.hist`, the force (N) and torque (N m) on each sphere
 /// into `q.force`, `q.torque`.
@@ -52,8 +78,6 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         .in_law_order()
         .map(|x| _mm256_set1_pd(x));
     let dt = _mm256_set1_pd(inp.dt);
-    let zero = _mm256_setzero_pd();
-    let half = _mm256_set1_pd(0.5);
     let mut s = 0;
     while s < padded {
         let load = |v: &[f64]| _mm256_loadu_pd(v[s..s + LANES].as_ptr());
@@ -65,18 +89,8 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
                 gather(&idx, inp.mass.as_ptr()),
             ),
         };
-        let delta = load(&q.delta);
-        let kin = Kinematics {
-            n: [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])],
-            delta,
-            r_eff: ri,
-            m_eff: mi,
-            v_rel: load3(&idx, inp.vel.as_ptr() as *const f64),
-            c_i: _mm256_sub_pd(ri, _mm256_mul_pd(half, delta)),
-            c_j: zero,
-            wi: load3(&idx, inp.omega.as_ptr() as *const f64),
-            wj: [zero; 3],
-        };
+        let normal = [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])];
+        let kin = wall_kinematics(normal, load(&q.delta), ri, mi, &idx, inp);
         let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
         let (force, torque, _, hist) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
         let store = |v: &mut [f64], x: __m256d| _mm256_storeu_pd(v[s..s + LANES].as_mut_ptr(), x);
@@ -126,7 +140,6 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         .map(|x| _mm256_set1_pd(x));
     let dt = _mm256_set1_pd(inp.dt);
     let zero = _mm256_setzero_pd();
-    let half = _mm256_set1_pd(0.5);
     let tiny = _mm256_set1_pd(1e-12);
     let sign = _mm256_set1_pd(-0.0);
     let hist = slots.hist.as_mut_ptr() as *mut f64;
@@ -164,17 +177,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         );
         let normal = nv.map(|x| _mm256_blendv_pd(_mm256_xor_pd(x, sign), x, along));
         let delta = _mm256_sub_pd(ri, d);
-        let kin = Kinematics {
-            n: normal,
-            delta,
-            r_eff: ri,
-            m_eff: mi,
-            v_rel: load3(&idx, inp.vel.as_ptr() as *const f64),
-            c_i: _mm256_sub_pd(ri, _mm256_mul_pd(half, delta)),
-            c_j: zero,
-            wi: load3(&idx, inp.omega.as_ptr() as *const f64),
-            wj: [zero; 3],
-        };
+        let kin = wall_kinematics(normal, delta, ri, mi, &idx, inp);
         let xi0 = load3(&own, hist);
         let (f, t, _, xi) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
         let (f, t, xi, delta) = (f.map(lanes), t.map(lanes), xi.map(lanes), lanes(delta));

@@ -24,6 +24,47 @@ use glam::DVec3;
 
 const LANES: usize = 8;
 
+/// The radii and masses of the spheres `iv` (lanes in `mask`), broadcast when all are equal.
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn radius_and_mass(mask: __mmask8, iv: __m256i, inp: &PassInput<'_>) -> (__m512d, __m512d) {
+    match inp.uniform {
+        Some((r, m)) => (_mm512_set1_pd(r), _mm512_set1_pd(m)),
+        None => (
+            gather(mask, iv, inp.radius.as_ptr()),
+            gather(mask, iv, inp.mass.as_ptr()),
+        ),
+    }
+}
+
+/// The wall's kinematics of the scalar law (module doc) for the unit normals `n` and the
+/// overlaps `delta` (m) of the spheres `idx` with radii `ri` and masses `mi`, their velocities
+/// and spins read for the lanes in `mask`.
+#[inline]
+#[target_feature(enable = "avx512f,avx512vl")]
+unsafe fn wall_kinematics(
+    n: [__m512d; 3],
+    delta: __m512d,
+    ri: __m512d,
+    mi: __m512d,
+    mask: __mmask8,
+    idx: &[i32; LANES],
+    inp: &PassInput<'_>,
+) -> Kinematics {
+    let zero = _mm512_setzero_pd();
+    Kinematics {
+        n,
+        delta,
+        r_eff: ri,
+        m_eff: mi,
+        v_rel: load3(mask, idx, inp.vel.as_ptr() as *const f64),
+        c_i: _mm512_sub_pd(ri, _mm512_mul_pd(_mm512_set1_pd(0.5), delta)),
+        c_j: zero,
+        wi: load3(mask, idx, inp.omega.as_ptr() as *const f64),
+        wj: [zero; 3],
+    }
+}
+
 /// Evaluates the law of every contact in `q` with the wall properties `wall`: the new
 /// tangential histories go back into `q.hist`, the force (N) and torque (N m) on each sphere
 /// into `q.force`, `q.torque`.
@@ -46,8 +87,6 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         .in_law_order()
         .map(|x| _mm512_set1_pd(x));
     let dt = _mm512_set1_pd(inp.dt);
-    let zero = _mm512_setzero_pd();
-    let half = _mm512_set1_pd(0.5);
     let mut s = 0;
     while s < n {
         let m = (n - s).min(LANES);
@@ -55,25 +94,9 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         let load = |v: &[f64]| _mm512_maskz_loadu_pd(mask, v.as_ptr().add(s));
         let iv = _mm256_maskz_loadu_epi32(mask, q.particle.as_ptr().add(s));
         let ia = lanes_of(iv);
-        let (ri, mi) = match inp.uniform {
-            Some((r, m)) => (_mm512_set1_pd(r), _mm512_set1_pd(m)),
-            None => (
-                gather(mask, iv, inp.radius.as_ptr()),
-                gather(mask, iv, inp.mass.as_ptr()),
-            ),
-        };
-        let delta = load(&q.delta);
-        let kin = Kinematics {
-            n: [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])],
-            delta,
-            r_eff: ri,
-            m_eff: mi,
-            v_rel: load3(mask, &ia, inp.vel.as_ptr() as *const f64),
-            c_i: _mm512_sub_pd(ri, _mm512_mul_pd(half, delta)),
-            c_j: zero,
-            wi: load3(mask, &ia, inp.omega.as_ptr() as *const f64),
-            wj: [zero; 3],
-        };
+        let (ri, mi) = radius_and_mass(mask, iv, inp);
+        let normal = [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])];
+        let kin = wall_kinematics(normal, load(&q.delta), ri, mi, mask, &ia, inp);
         let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
         let (force, torque, _, hist) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
         for a in 0..3 {
@@ -113,7 +136,6 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         .map(|x| _mm512_set1_pd(x));
     let dt = _mm512_set1_pd(inp.dt);
     let zero = _mm512_setzero_pd();
-    let half = _mm512_set1_pd(0.5);
     let tiny = _mm512_set1_pd(1e-12);
     let sign = _mm512_set1_pd(-0.0);
     let lo_v = _mm256_set1_epi32(lo as i32);
@@ -129,13 +151,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         let load = |v: &[f64]| _mm512_maskz_loadu_pd(mask, v.as_ptr().add(s));
         let iv = _mm256_maskz_loadu_epi32(mask, slots.particle.as_ptr().add(s) as *const i32);
         let ia = lanes_of(iv);
-        let (ri, mi) = match inp.uniform {
-            Some((r, m)) => (_mm512_set1_pd(r), _mm512_set1_pd(m)),
-            None => (
-                gather(mask, iv, inp.radius.as_ptr()),
-                gather(mask, iv, inp.mass.as_ptr()),
-            ),
-        };
+        let (ri, mi) = radius_and_mass(mask, iv, inp);
         // the plane test, as FacePlane::contact (glam's dot: x, then + y, then + z)
         let c = load3(mask, &ia, inp.pos.as_ptr() as *const f64);
         let nv = slots.normal.map(load);
@@ -152,17 +168,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         let normal = nv.map(|x| _mm512_mask_blend_pd(along, _mm512_xor_pd(x, sign), x));
         let delta = _mm512_sub_pd(ri, d);
         let own: [i32; LANES] = core::array::from_fn(|l| (s + l) as i32);
-        let kin = Kinematics {
-            n: normal,
-            delta,
-            r_eff: ri,
-            m_eff: mi,
-            v_rel: load3(touch, &ia, inp.vel.as_ptr() as *const f64),
-            c_i: _mm512_sub_pd(ri, _mm512_mul_pd(half, delta)),
-            c_j: zero,
-            wi: load3(touch, &ia, inp.omega.as_ptr() as *const f64),
-            wj: [zero; 3],
-        };
+        let kin = wall_kinematics(normal, delta, ri, mi, touch, &ia, inp);
         let xi0 = load3(touch, &own, hist);
         let (f, t, _, xi) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
         // the history and the overlap of every slot: the law's where it touches, +0 elsewhere

@@ -138,21 +138,15 @@ impl<H: Copy + Default> FaceSlots<H> {
         let (fa, fb) = self.offset.split_at(cut);
         let (ha, hb) = self.hist.split_at_mut(cut);
         let (oa, ob) = self.overlap.split_at_mut(cut);
-        let a = SlotsPart {
-            particle: pa,
-            normal: [xa, ya, za],
-            offset: fa,
-            hist: ha,
-            overlap: oa,
+        let part = |particle, normal, offset, hist, overlap| SlotsPart {
+            particle,
+            normal,
+            offset,
+            hist,
+            overlap,
         };
-        let b = SlotsPart {
-            particle: pb,
-            normal: [xb, yb, zb],
-            offset: fb,
-            hist: hb,
-            overlap: ob,
-        };
-        (a, b)
+        let a = part(pa, [xa, ya, za], fa, ha, oa);
+        (a, part(pb, [xb, yb, zb], fb, hb, ob))
     }
 }
 
