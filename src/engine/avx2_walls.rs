@@ -20,6 +20,19 @@ use crate::laws::PairProps;
 use core::arch::x86_64::*;
 use glam::DVec3;
 
+/// The radii and masses of the spheres `idx`, broadcast when all are equal.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn radius_and_mass(idx: &[i32; LANES], inp: &PassInput<'_>) -> (__m256d, __m256d) {
+    match inp.uniform {
+        Some((r, m)) => (_mm256_set1_pd(r), _mm256_set1_pd(m)),
+        None => (
+            gather(idx, inp.radius.as_ptr()),
+            gather(idx, inp.mass.as_ptr()),
+        ),
+    }
+}
+
 /// The wall's kinematics of the scalar law (module doc) for the unit normals `n` and the
 /// overlaps `delta` (m) of the spheres `idx` with radii `ri` and masses `mi`.
 #[inline]
@@ -82,13 +95,7 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
     while s < padded {
         let load = |v: &[f64]| _mm256_loadu_pd(v[s..s + LANES].as_ptr());
         let idx = [0, 1, 2, 3].map(|l| q.particle[s + l]);
-        let (ri, mi) = match inp.uniform {
-            Some((r, m)) => (_mm256_set1_pd(r), _mm256_set1_pd(m)),
-            None => (
-                gather(&idx, inp.radius.as_ptr()),
-                gather(&idx, inp.mass.as_ptr()),
-            ),
-        };
+        let (ri, mi) = radius_and_mass(&idx, inp);
         let normal = [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])];
         let kin = wall_kinematics(normal, load(&q.delta), ri, mi, &idx, inp);
         let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
@@ -153,13 +160,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         let own: [i32; LANES] = core::array::from_fn(|l| (s + l).min(n - 1) as i32);
         let idx = own.map(|k| slots.particle[k as usize] as i32);
         let per_slot = |v: &[f64]| gather(&own, v.as_ptr());
-        let (ri, mi) = match inp.uniform {
-            Some((r, m)) => (_mm256_set1_pd(r), _mm256_set1_pd(m)),
-            None => (
-                gather(&idx, inp.radius.as_ptr()),
-                gather(&idx, inp.mass.as_ptr()),
-            ),
-        };
+        let (ri, mi) = radius_and_mass(&idx, inp);
         // the plane test, as FacePlane::contact (glam's dot: x, then + y, then + z)
         let c = load3(&idx, inp.pos.as_ptr() as *const f64);
         let nv = slots.normal.map(per_slot);

@@ -41,12 +41,8 @@ pub struct SlotsPart<'a, H> {
 }
 
 impl<H: Copy + Default> FaceSlots<H> {
-    pub fn len(&self) -> usize {
+    pub(super) fn len(&self) -> usize {
         self.particle.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.particle.is_empty()
     }
 
     pub(super) fn clear(&mut self) {
@@ -93,19 +89,13 @@ impl<H: Copy + Default> FaceSlots<H> {
     }
 
     /// The contacts of the last force pass, in sphere order.
-    pub fn contacts(&self) -> impl Iterator<Item = WallContact<H>> + '_ {
+    pub(super) fn contacts(&self) -> impl Iterator<Item = WallContact<H>> + '_ {
         (0..self.len()).filter_map(|k| self.contact(k))
     }
 
     /// How many slots touched at the last force pass.
-    pub fn contact_count(&self) -> usize {
+    pub(super) fn contact_count(&self) -> usize {
         self.overlap.iter().filter(|&&o| o > 0.0).count()
-    }
-
-    /// Appends the contacts of the last force pass to `out` (at a rebuild, with the general
-    /// path's, before the spheres are renumbered).
-    pub(super) fn append_contacts(&self, out: &mut Vec<WallContact<H>>) {
-        out.extend(self.contacts());
     }
 
     /// Each slot takes the history of its sphere's first contact in `contacts` (sorted by

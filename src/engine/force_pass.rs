@@ -141,43 +141,20 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     // the face slots: one plane contact at most, on the slot's history
     pass.slots
         .for_each_touching(inp.pos, inp.radius, |i, normal, delta, hist| {
-            let ri = inp.radius[i];
-            let kin = ContactKinematics {
-                n: normal,
-                delta,
-                r_eff: ri,
-                m_eff: inp.mass[i],
-                v_rel: inp.vel[i],
-                c_i: ri - 0.5 * delta,
-                c_j: 0.0,
-                omega_i: inp.omega[i],
-                omega_j: DVec3::ZERO,
-            };
+            let kin = wall_kinematics(inp, i, normal, delta);
             let r = law.contact(props.wall(inp.material[i] as usize), &kin, hist, dt);
             // as the general path's sum over one contact, from + 0
             out.force[i - lo] += DVec3::ZERO + r.force_i;
             out.torque[i - lo] += DVec3::ZERO + r.torque_i;
         });
     let mut wall_contacts = |i: usize| {
-        let (xi, ri, mi) = (inp.pos[i], inp.radius[i], inp.mass[i]);
-        let (vi, wi) = (inp.vel[i], inp.omega[i]);
         let wp = props.wall(inp.material[i] as usize);
         let mut f = DVec3::ZERO;
         let mut t = DVec3::ZERO;
         let mut touched = false;
-        pass.for_each_contact(geom, i, xi, ri, |touch, hist| {
+        pass.for_each_contact(geom, i, inp.pos[i], inp.radius[i], |touch, hist| {
             touched = true;
-            let kin = ContactKinematics {
-                n: touch.normal,
-                delta: touch.overlap,
-                r_eff: ri,
-                m_eff: mi,
-                v_rel: vi,
-                c_i: ri - 0.5 * touch.overlap,
-                c_j: 0.0,
-                omega_i: wi,
-                omega_j: DVec3::ZERO,
-            };
+            let kin = wall_kinematics(inp, i, touch.normal, touch.overlap);
             let r = law.contact(wp, &kin, hist, dt);
             f += r.force_i;
             t += r.torque_i;
@@ -193,6 +170,25 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     match geom.general(lo, hi) {
         Some(reach) => reach.iter().for_each(|&i| wall_contacts(i as usize)),
         _ => (lo..hi).for_each(wall_contacts),
+    }
+}
+
+/// The kinematics of sphere `i` against a wall that neither moves nor turns, with the unit
+/// normal `n` from the wall to the centre and the overlap `delta` (m): R* = r_i, m* = m_i,
+/// v_rel = v_i, c_i = r_i - delta/2, c_j = 0, omega_j = 0.
+#[inline(always)]
+fn wall_kinematics(inp: &PassInput<'_>, i: usize, n: DVec3, delta: f64) -> ContactKinematics {
+    let ri = inp.radius[i];
+    ContactKinematics {
+        n,
+        delta,
+        r_eff: ri,
+        m_eff: inp.mass[i],
+        v_rel: inp.vel[i],
+        c_i: ri - 0.5 * delta,
+        c_j: 0.0,
+        omega_i: inp.omega[i],
+        omega_j: DVec3::ZERO,
     }
 }
 

@@ -360,7 +360,8 @@ impl<H: Copy + Default> WallSet<H> {
             self.new_of_old[old as usize] = new as u32;
         }
         self.join_contacts();
-        self.slots.append_contacts(&mut self.contacts);
+        // the slots' contacts join the general path's, to be renumbered with them
+        self.contacts.extend(self.slots.contacts());
         let map = &self.new_of_old;
         self.contacts.retain_mut(|c| {
             let n = map.get(c.particle as usize).copied().unwrap_or(u32::MAX);
@@ -518,27 +519,24 @@ impl WallGeom<'_> {
     /// order, when that is not all of them: those with a candidate triangle, if no plane is
     /// active. `None` when a plane is active (every particle is tested against it).
     pub fn reachable(&self, lo: usize, hi: usize) -> Option<&[u32]> {
-        if self.planes.iter().any(|p| p.active) {
-            return None;
-        }
-        Some(in_range(self.with_cand, lo, hi))
+        self.unless_a_plane(self.with_cand, lo, hi)
     }
 
     /// [`Self::reachable`] without the spheres of the face slots, whose contacts
     /// [`WallPass::slots`] gives: the spheres [`WallPass::for_each_contact`] is for.
     pub fn general(&self, lo: usize, hi: usize) -> Option<&[u32]> {
+        self.unless_a_plane(self.with_general, lo, hi)
+    }
+
+    /// The entries of the increasing list `w` in `lo..hi`; `None` when a plane is active.
+    fn unless_a_plane<'w>(&self, w: &'w [u32], lo: usize, hi: usize) -> Option<&'w [u32]> {
         if self.planes.iter().any(|p| p.active) {
             return None;
         }
-        Some(in_range(self.with_general, lo, hi))
+        let a = w.partition_point(|&i| (i as usize) < lo);
+        let b = w.partition_point(|&i| (i as usize) < hi);
+        Some(&w[a..b])
     }
-}
-
-/// The entries of the increasing list `w` in `lo..hi`.
-fn in_range(w: &[u32], lo: usize, hi: usize) -> &[u32] {
-    let a = w.partition_point(|&i| (i as usize) < lo);
-    let b = w.partition_point(|&i| (i as usize) < hi);
-    &w[a..b]
 }
 
 /// One thread's share of a force pass: its particles in increasing order, the contacts of the
