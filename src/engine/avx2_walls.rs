@@ -16,6 +16,7 @@ use super::avx2_pairs::{gather, hertz_history_law, load3, Kinematics, LANES};
 use super::avx512_pairs::LawConsts;
 use super::face_slots::SlotsPart;
 use super::force_pass::{PassInput, WallQueue};
+use super::pair_prefetch::PartnerPrefetch;
 use crate::laws::PairProps;
 use core::arch::x86_64::*;
 use glam::DVec3;
@@ -148,6 +149,9 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
     let dt = _mm256_set1_pd(inp.dt);
     let zero = _mm256_setzero_pd();
     let tiny = _mm256_set1_pd(1e-12);
+    // in a large fill, the data of the slots' spheres ahead: the spheres at the walls lie
+    // apart in memory, and the pair pass has pushed their lines out of the cache
+    let prefetch = PartnerPrefetch::with_sums(inp, force, torque, lo);
     let sign = _mm256_set1_pd(-0.0);
     let hist = slots.hist.as_mut_ptr() as *mut f64;
     let lanes = |v: __m256d| {
@@ -157,6 +161,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
     };
     let mut s = 0;
     while s < n {
+        prefetch.partners::<LANES>(slots.particle, s);
         let own: [i32; LANES] = core::array::from_fn(|l| (s + l).min(n - 1) as i32);
         let idx = own.map(|k| slots.particle[k as usize] as i32);
         let per_slot = |v: &[f64]| gather(&own, v.as_ptr());

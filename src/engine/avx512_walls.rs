@@ -18,6 +18,7 @@ use super::avx512_pairs::{
 };
 use super::face_slots::SlotsPart;
 use super::force_pass::{PassInput, WallQueue};
+use super::pair_prefetch::PartnerPrefetch;
 use crate::laws::PairProps;
 use core::arch::x86_64::*;
 use glam::DVec3;
@@ -138,6 +139,9 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
     let zero = _mm512_setzero_pd();
     let tiny = _mm512_set1_pd(1e-12);
     let sign = _mm512_set1_pd(-0.0);
+    // in a large fill, the data of the slots' spheres ahead: the spheres at the walls lie
+    // apart in memory, and the pair pass has pushed their lines out of the cache
+    let prefetch = PartnerPrefetch::with_sums(inp, force, torque, lo);
     let lo_v = _mm256_set1_epi32(lo as i32);
     let hist = slots.hist.as_mut_ptr() as *mut f64;
     let (f_out, t_out) = (
@@ -146,6 +150,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
     );
     let mut s = 0;
     while s < n {
+        prefetch.partners::<LANES>(slots.particle, s);
         let m = (n - s).min(LANES);
         let mask: __mmask8 = if m == LANES { 0xff } else { (1u8 << m) - 1 };
         let load = |v: &[f64]| _mm512_maskz_loadu_pd(mask, v.as_ptr().add(s));

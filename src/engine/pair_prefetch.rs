@@ -9,6 +9,10 @@
 //! 40% of the law's samples (2026-12-24, `perf record -e cpu-clock`), at 4,000 none. The scan
 //! therefore asks for the position, velocity, spin, force and torque of the partners a fixed
 //! number of list entries ahead. A prefetch changes no value: the bits are the same either way.
+//!
+//! The wall kernels' face slots ([`super::avx512_walls`], [`super::avx2_walls`]) take the
+//! same prefetch over their spheres: those lie apart in memory, so the hardware prefetcher does
+//! not see them coming, and the pair pass has just pushed their lines out of the cache.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -39,15 +43,21 @@ pub(super) struct PartnerPrefetch {
 
 impl PartnerPrefetch {
     pub fn new(inp: &PassInput<'_>, out: &PassOutput<'_>) -> Self {
+        Self::with_sums(inp, &*out.force, &*out.torque, out.lo)
+    }
+
+    /// As [`Self::new`], for a pass whose force and torque sums of spheres `lo..` are
+    /// `force` and `torque`.
+    pub fn with_sums(inp: &PassInput<'_>, force: &[DVec3], torque: &[DVec3], lo: usize) -> Self {
         PartnerPrefetch {
             on: inp.pos.len() >= FROM_SPHERES,
             pos: inp.pos.as_ptr(),
             vel: inp.vel.as_ptr(),
             omega: inp.omega.as_ptr(),
-            force: out.force.as_ptr(),
-            torque: out.torque.as_ptr(),
-            lo: out.lo,
-            n_out: out.force.len().min(out.torque.len()),
+            force: force.as_ptr(),
+            torque: torque.as_ptr(),
+            lo,
+            n_out: force.len().min(torque.len()),
         }
     }
 
