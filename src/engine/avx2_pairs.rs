@@ -152,11 +152,13 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     let pos = inp.pos.as_ptr() as *const f64;
     // which touch: the scalar test `dist2 >= rs^2` negated, NaN counting as touching as there
     let (first, last) = (row[lo] as usize, row[hi] as usize);
-    // in a large fill, the partners' data of the entries ahead (see [`PartnerPrefetch`])
+    // in a large fill, the partners' data and the histories of the entries ahead (see
+    // [`PartnerPrefetch`])
     let prefetch = PartnerPrefetch::new(inp, out);
     let mut k = first;
     while k < last {
         prefetch.partners::<LANES>(nbr, k);
+        prefetch.histories::<LANES>(hist, k, first, last);
         let m = (last - k).min(LANES);
         if m == LANES {
             // whole vectors: four consecutive entries, loaded as they are

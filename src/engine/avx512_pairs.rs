@@ -200,11 +200,13 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     // the entries of the range eight at a time, across row ends (a branch per row end would
     // be mispredicted about once per row)
     let (first, last) = (row[lo] as usize, row[hi] as usize);
-    // in a large fill, the partners' data of the entries ahead (see [`PartnerPrefetch`])
+    // in a large fill, the partners' data and the histories of the entries ahead (see
+    // [`PartnerPrefetch`])
     let prefetch = PartnerPrefetch::new(inp, out);
     let mut k = first;
     while k < last {
         prefetch.partners::<LANES>(nbr, k);
+        prefetch.histories::<LANES>(hist, k, first, last);
         let m = (last - k).min(LANES);
         if m == LANES {
             scan_vector::<EQUAL, true>(&mut q, inp, eq, pos, hist, owner, nbr, k, hist_base, 0xff);

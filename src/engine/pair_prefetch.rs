@@ -8,7 +8,10 @@
 //! memory, and the law waits for it: at 200,000 spheres on AMD Zen 5 the loads of v_j were
 //! 40% of the law's samples (2026-12-24, `perf record -e cpu-clock`), at 4,000 none. The scan
 //! therefore asks for the position, velocity, spin, force and torque of the partners a fixed
-//! number of list entries ahead. A prefetch changes no value: the bits are the same either way.
+//! number of list entries ahead, and, with intent to write, the tangential histories of those
+//! entries: the scan clears the histories of the entries that do not touch, and such a store
+//! waits for its line when that is not in the cache. A prefetch changes no
+//! value: the bits are the same either way.
 //!
 //! The wall kernels' face slots ([`super::avx512_walls`], [`super::avx2_walls`]) take the
 //! same prefetch over their spheres: those lie apart in memory, so the hardware prefetcher does
@@ -58,6 +61,33 @@ impl PartnerPrefetch {
             torque: torque.as_ptr(),
             lo,
             n_out: force.len().min(torque.len()),
+        }
+    }
+
+    /// Prefetches, with intent to write, the tangential histories (three f64 each, contiguous
+    /// from `hist` = entry `first`'s) of list entries `k + AHEAD .. k + AHEAD + L` (when they
+    /// are below `last`): the scan clears those of the entries that do not touch, and a store
+    /// to a line not in the cache waits for it. Every line of the run is asked for once the
+    /// scan has passed it, since the addresses asked for lie less than a line apart.
+    ///
+    /// # Safety
+    /// `hist` must point at the histories of entries `first..last`.
+    #[inline(always)]
+    pub unsafe fn histories<const L: usize>(
+        &self,
+        hist: *mut f64,
+        k: usize,
+        first: usize,
+        last: usize,
+    ) {
+        if !self.on || k + AHEAD + L > last {
+            return;
+        }
+        // SAFETY: entries k + AHEAD .. + L lie in first..last (checked), so do their histories
+        let h = unsafe { hist.add(3 * (k + AHEAD - first)) } as *const i8;
+        for offset in (0..3 * 8 * L).step_by(64) {
+            // SAFETY: offset < the 24 L bytes of those histories
+            unsafe { _mm_prefetch::<_MM_HINT_ET0>(h.add(offset)) };
         }
     }
 
