@@ -10,8 +10,8 @@
 //! therefore asks for the position, velocity, spin, force and torque of the partners a fixed
 //! number of list entries ahead, and, with intent to write, the tangential histories of those
 //! entries: the scan clears the histories of the entries that do not touch, and such a store
-//! waits for its line when that is not in the cache. A prefetch changes no
-//! value: the bits are the same either way.
+//! waits for its line when that is not in the cache. A prefetch changes no value: the bits are
+//! the same either way.
 //!
 //! The wall kernels' face slots ([`super::avx512_walls`], [`super::avx2_walls`]) take the
 //! same prefetch over their spheres: those lie apart in memory, so the hardware prefetcher does
@@ -67,8 +67,8 @@ impl PartnerPrefetch {
     /// Prefetches, with intent to write, the tangential histories (three f64 each, contiguous
     /// from `hist` = entry `first`'s) of list entries `k + AHEAD .. k + AHEAD + L` (when they
     /// are below `last`): the scan clears those of the entries that do not touch, and a store
-    /// to a line not in the cache waits for it. Every line of the run is asked for once the
-    /// scan has passed it, since the addresses asked for lie less than a line apart.
+    /// to a line not in the cache waits for it. No line of the run is skipped: the addresses
+    /// asked for, call after call, lie at most a line apart.
     ///
     /// # Safety
     /// `hist` must point at the histories of entries `first..last`.
