@@ -149,6 +149,99 @@ fn two_sizes_give_the_ratio_to_the_smaller() {
             "{ratio:?}: want {want}"
         );
     }
+    // the fastest one-thread row is also timed against N = 300 in alternation: the ratio
+    // of the totals, then the blocks' mean and interval (none over 200 steps: two pairs of
+    // chunks make no whole block of four)
+    for col in [5, 6] {
+        let (whole, blocks) = ratio[col]
+            .split_once(' ')
+            .unwrap_or_else(|| panic!("{ratio:?}: no alternated ratio in column {col}"));
+        positive(whole);
+        assert_eq!(blocks, "(fewer than two whole blocks)", "{ratio:?}");
+    }
+    let stripped = cells(
+        scaling,
+        "600",
+        2,
+        "native (1 thread, scalar, optional effect stages compiled out)",
+    );
+    assert_eq!(&stripped[5..7], ["-", "-"], "{stripped:?}");
+}
+
+/// Over enough steps for whole blocks (1600: four blocks of four chunk pairs), the alternated
+/// size ratio gives the blocks' mean with its interval around it.
+#[test]
+fn the_size_ratio_in_alternation_has_an_interval() {
+    let out = native_scalar_bench("300,600", "1600");
+    let (_, scaling) = out.split_once("Against N = 300").unwrap();
+    let line = scaling
+        .lines()
+        .find(|l| l.starts_with("| 600 | native (1 thread, scalar) |"))
+        .unwrap_or_else(|| panic!("no alternated row in\n{scaling}"));
+    let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+    for cell in &cells[5..7] {
+        // "0.74 (0.741, 0.702–0.780)"
+        let (whole, rest) = cell.split_once(" (").expect("ratio (blocks)");
+        let (mean, range) = rest
+            .trim_end_matches(')')
+            .split_once(", ")
+            .expect("mean, lo–hi");
+        let (lo, hi) = range.split_once('–').expect("lo–hi");
+        positive(whole);
+        let (mean, lo, hi) = (positive(mean), positive(lo), positive(hi));
+        assert!(lo <= mean && mean <= hi, "{cell}");
+    }
+}
+
+/// `--rounds 2`: the native engine and LIGGGHTS timed one after the other twice; the note
+/// gives native / LIGGGHTS per round and their mean with its interval.
+#[test]
+fn rounds_give_the_peer_ratio_per_round_and_its_mean() {
+    if !peer_available(Engine::Liggghts) {
+        return;
+    }
+    let r = bench(&[
+        "--sizes",
+        "4000",
+        "--steps",
+        "1000",
+        "--settle",
+        "0.01",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "liggghts",
+        "--rounds",
+        "2",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out = String::from_utf8_lossy(&r.stdout);
+    assert!(out.contains("--peers liggghts --rounds 2`"), "{out}");
+    let note = out
+        .lines()
+        .find(|l| l.starts_with("liggghts at N = 4000, in 2 rounds"))
+        .unwrap_or_else(|| panic!("no note of the rounds in\n{out}"));
+    for phase in ["settle ", "discharge "] {
+        // "settle 5.12 (95% interval 4.80–5.44; rounds 5.00, 5.24)"
+        let (_, rest) = note.split_once(phase).unwrap_or_else(|| panic!("{note}"));
+        let (mean, rest) = rest.split_once(" (95% interval ").expect("mean (interval");
+        let (range, rest) = rest.split_once("; rounds ").expect("interval; rounds");
+        let (lo, hi) = range.split_once('–').expect("lo–hi");
+        let each: Vec<f64> = rest
+            .split(')')
+            .next()
+            .unwrap()
+            .split(", ")
+            .map(positive)
+            .collect();
+        assert_eq!(each.len(), 2, "{note}");
+        // two rounds leave one degree of freedom: the interval may reach below zero
+        let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+        let mean = positive(mean);
+        // each figure rounded to two decimals
+        assert!((mean - (each[0] + each[1]) / 2.0).abs() <= 0.011, "{note}");
+        assert!(lo <= mean && mean <= hi, "{note}");
+    }
 }
 
 #[test]
@@ -161,6 +254,10 @@ fn bad_rank_counts_are_refused() {
     assert!(!r.status.success());
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(e.contains("--mpi") && e.contains("only LIGGGHTS"), "{e}");
+    let r = bench(&["--peers", "", "--rounds", "0"]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("--rounds") && e.contains(">= 1"), "{e}");
 }
 
 /// A peer whose start-up (here a LIGGGHTS behind a 1 s sleep) outweighs the run of `--steps`

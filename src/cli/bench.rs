@@ -55,6 +55,10 @@ pub struct BenchArgs {
     /// Pair kernels to time: scalar, avx2, avx512, or auto (every one this CPU has)
     #[arg(long, value_delimiter = ',', default_value = "auto")]
     pub kernels: Vec<String>,
+    /// Also time the fastest native kernel (1 thread) and each serial peer one after the other
+    /// in this many rounds, the order alternating, for the ratio's spread (1: no rounds)
+    #[arg(long, default_value_t = 1)]
+    pub rounds: u32,
     /// Write the table as Markdown here
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -77,6 +81,9 @@ struct NativeTimes {
     /// Two threads: (two threads, one thread) of the same kernel, timed in alternation on
     /// wall time.
     against_one_thread: Option<Alternation>,
+    /// (this size, the smaller size) on one thread of the same kernel, timed in alternation
+    /// (CPU throughput).
+    against_smaller: Option<Alternation>,
     /// Peak resident memory over the timed runs (bytes).
     peak_rss: Option<f64>,
     /// Two threads: the mean empty fork–join time before the settle and after the discharge
@@ -204,6 +211,9 @@ struct Row {
     peer_runs: Option<[PeerFigures; 2]>,
     /// Native two-thread rows: the empty fork–join before and after the timed runs (ns).
     round_trip_ns: Option<(f64, f64)>,
+    /// The fastest one-thread row of a larger size: (it, the same row at the smallest size),
+    /// timed in alternation.
+    against_smaller: Option<Alternation>,
 }
 
 /// Resets the peak resident memory of this process (Linux: `5` into /proc/self/clear_refs), so
@@ -257,6 +267,9 @@ struct NativeJob<'a> {
     against_scalar: bool,
     /// Two threads: also time them against one thread of the same kernel in alternation.
     against_one_thread: bool,
+    /// One thread: also time this size against a smaller one, its setup and settled packing,
+    /// in alternation (same kernel, one thread).
+    against_smaller: Option<(&'a Setup, &'a [Sphere])>,
     /// The settled packing of an earlier timing of the same size (settled anew if `None`),
     /// handed over and back in [`NativeTimes::packed`]: a copy would count in the row's peak
     /// memory (104 B per sphere).
@@ -272,12 +285,15 @@ struct NativeJob<'a> {
 /// identical worlds in alternating chunks of 100 steps (so that both see the same machine load),
 /// the worlds trading roles every two pairs of chunks; the two must end with the same bits.
 /// With two threads it times them against one thread likewise, on wall time (the two worlds'
-/// results part by round-off: a two-thread step sums some forces in another order).
+/// results part by round-off: a two-thread step sums some forces in another order). Against a
+/// smaller size (`against_smaller`) the smaller world's chunks have as many particle-steps as
+/// this world's chunks of 100 steps, and it starts again from its packing every `steps` steps:
+/// the two sizes' ratio, which timings minutes apart read off a host whose pace drifts.
 fn native(job: NativeJob<'_>) -> Result<NativeTimes> {
     dispatch(job.setup, job)
 }
 
-impl WithLaw for NativeJob<'_> {
+impl<'a> WithLaw for NativeJob<'a> {
     type Out = Result<NativeTimes>;
     fn run<M: ContactLaw>(self, law: M) -> Self::Out {
         let packed: Vec<Sphere> = if let Some(p) = self.packed {
@@ -300,17 +316,19 @@ impl WithLaw for NativeJob<'_> {
                 })
                 .collect()
         };
-        let make = |open: bool| -> Result<World<M>> {
-            let mut w = build_world(self.setup, law, &packed)?;
-            w.set_threads(self.threads)
+        // a world of `setup` from `spheres` on `threads` threads with this kernel
+        let make_of = |setup: &Setup, spheres: &[Sphere], threads: usize, open: bool| {
+            let mut w = build_world(setup, law, spheres)?;
+            w.set_threads(threads)
                 .map_err(|e| Error::Other(e.to_string()))?;
             w.set_kernel(KernelChoice::Fixed(self.kernel))
                 .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
             if open {
                 w.open_gate();
             }
-            Ok(w)
+            Ok::<_, Error>(w)
         };
+        let make = |open: bool| make_of(self.setup, &packed, self.threads, open);
         // CPU time of this thread: not inflated by other jobs on the machine (but it
         // leaves out a worker thread: two threads are judged on wall time)
         // two threads: the empty join's time before the first timed run and after the last
@@ -339,29 +357,59 @@ impl WithLaw for NativeJob<'_> {
         let (discharge, discharge_wall) = timed(true)?;
         let rss = peak_rss();
         let round_trip_ns = round_trip[0].zip(round_trip[1]);
-        // two worlds from the same packing, `a` with this kernel and the full step, `b` with
-        // `kernel_b` on `threads_b` threads and (with `strip_b`) the step without the optional
-        // effect stages, timed in alternating chunks so that both see the same machine load:
-        // throughputs of (a, b) by `clock` for the settle and the discharge
-        let alternating = |kernel_b: PairKernel,
-                           strip_b: bool,
-                           threads_b: usize,
-                           clock: Clock|
-         -> Result<Alternation> {
+        // two worlds, `a` this job's with this kernel and the full step, `b` as `rival` says,
+        // timed in alternating chunks so that both see the same machine load: throughputs of
+        // (a, b) by `clock` for the settle and the discharge
+        let alternating = |rival: Rival<'a>, clock: Clock| -> Result<Alternation> {
+            let make_b = |open: bool| -> Result<World<M>> {
+                let mut b = match rival.size {
+                    None => make(open)?,
+                    Some((setup, spheres)) => make_of(setup, spheres, 1, open)?,
+                };
+                b.set_kernel(KernelChoice::Fixed(rival.kernel))
+                    .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
+                b.set_threads(rival.threads)
+                    .map_err(|e| Error::Other(e.to_string()))?;
+                Ok(b)
+            };
+            // b's chunk has as many particles-steps as a's: a smaller world takes more steps,
+            // and starts again from its packing after `steps` of them, so that it stays in the
+            // state its own row was timed in (a funnel left to discharge longer would empty)
+            let b_steps_per_a_step = rival.size.map_or(1.0, |(_, spheres)| {
+                packed.len() as f64 / spheres.len().max(1) as f64
+            });
+            let b_chunk = |wb: &mut World<M>,
+                           open: bool,
+                           steps: u64,
+                           done_b: &mut u64,
+                           ps: &mut f64,
+                           secs: &mut f64|
+             -> Result<()> {
+                let mut left = steps;
+                while left > 0 {
+                    if *done_b == self.steps {
+                        *wb = make_b(open)?;
+                        *done_b = 0;
+                    }
+                    let k = left.min(self.steps - *done_b);
+                    timed_chunk(wb, k, rival.strip, clock, ps, secs);
+                    left -= k;
+                    *done_b += k;
+                }
+                Ok(())
+            };
             let mut phases = [(0.0, 0.0); 2];
             let mut blocks = [None; 2];
             for ((phase, spread), open) in phases.iter_mut().zip(&mut blocks).zip([false, true]) {
-                let (mut a, mut b) = (make(open)?, make(open)?);
-                b.set_kernel(KernelChoice::Fixed(kernel_b))
-                    .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                b.set_threads(threads_b)
-                    .map_err(|e| Error::Other(e.to_string()))?;
+                let (mut a, mut b) = (make(open)?, make_b(open)?);
                 let (mut secs_a, mut secs_b, mut ps_a, mut ps_b) = (0.0, 0.0, 0.0, 0.0);
                 let mut block_ratios = RatioBlocks::default();
                 const CHUNK: u64 = 100;
                 let mut done = 0;
+                let mut done_b = 0;
                 while done < self.steps {
                     let k = CHUNK.min(self.steps - done);
+                    let k_b = ((k as f64 * b_steps_per_a_step).round() as u64).max(1);
                     let pair = done / CHUNK;
                     // which world goes first in a pair of chunks biased the ratio at
                     // 200,000 particles (compiled out: 0.95 with the full step first, 1.02
@@ -370,23 +418,23 @@ impl WithLaw for NativeJob<'_> {
                     // on one kernel the stripped step gives the full step's bits, so the
                     // two worlds trade roles every two pairs: whatever one world's memory
                     // placement costs then falls on both steps alike
-                    let trade = strip_b && (pair / 2) % 2 == 1;
+                    let trade = rival.strip && (pair / 2) % 2 == 1;
                     let (wa, wb) = match trade {
                         false => (&mut a, &mut b),
                         true => (&mut b, &mut a),
                     };
                     if !a_first {
-                        timed_chunk(wb, k, strip_b, clock, &mut ps_b, &mut secs_b);
+                        b_chunk(wb, open, k_b, &mut done_b, &mut ps_b, &mut secs_b)?;
                     }
                     timed_chunk(wa, k, false, clock, &mut ps_a, &mut secs_a);
                     if a_first {
-                        timed_chunk(wb, k, strip_b, clock, &mut ps_b, &mut secs_b);
+                        b_chunk(wb, open, k_b, &mut done_b, &mut ps_b, &mut secs_b)?;
                     }
                     done += k;
                     block_ratios.after_pair(pair, k == CHUNK, [ps_a, secs_a, ps_b, secs_b]);
                 }
                 *spread = block_ratios.interval();
-                if strip_b && (a.particles.pos != b.particles.pos || a.time != b.time) {
+                if rival.strip && (a.particles.pos != b.particles.pos || a.time != b.time) {
                     return Err(Error::Other(format!(
                         "the step with the optional effect stages compiled out gave other \
                              results than the full step ({} and {} particles after {} steps): \
@@ -411,18 +459,36 @@ impl WithLaw for NativeJob<'_> {
                 blocks,
             })
         };
-        let compiled_out = if self.with_compiled_out {
-            Some(alternating(self.kernel, true, 1, Clock::ThreadCpu)?)
-        } else {
-            None
+        let same_size = |kernel: PairKernel, strip: bool| Rival {
+            kernel,
+            strip,
+            threads: 1,
+            size: None,
+        };
+        let compiled_out = match self.with_compiled_out {
+            true => Some(alternating(same_size(self.kernel, true), Clock::ThreadCpu)?),
+            false => None,
         };
         let against_scalar = match self.against_scalar {
-            true => Some(alternating(PairKernel::Scalar, false, 1, Clock::ThreadCpu)?),
+            true => Some(alternating(
+                same_size(PairKernel::Scalar, false),
+                Clock::ThreadCpu,
+            )?),
             false => None,
         };
         let against_one_thread = match self.against_one_thread {
-            true => Some(alternating(self.kernel, false, 1, Clock::Wall)?),
+            true => Some(alternating(same_size(self.kernel, false), Clock::Wall)?),
             false => None,
+        };
+        let against_smaller = match self.against_smaller {
+            Some(size) => Some(alternating(
+                Rival {
+                    size: Some(size),
+                    ..same_size(self.kernel, false)
+                },
+                Clock::ThreadCpu,
+            )?),
+            None => None,
         };
         Ok(NativeTimes {
             cpu: Throughput { settle, discharge },
@@ -433,11 +499,23 @@ impl WithLaw for NativeJob<'_> {
             compiled_out,
             against_scalar,
             against_one_thread,
+            against_smaller,
             peak_rss: rss,
             round_trip_ns,
             packed,
         })
     }
+}
+
+/// The second world of an alternation: how it differs from the job's own.
+#[derive(Clone, Copy)]
+struct Rival<'s> {
+    kernel: PairKernel,
+    /// It steps without the optional effect stages (which must give the full step's bits).
+    strip: bool,
+    threads: usize,
+    /// Another size: its setup and settled packing (one thread).
+    size: Option<(&'s Setup, &'s [Sphere])>,
 }
 
 /// Empty joins timed for the two-thread rows' round trip (some milliseconds).
@@ -696,6 +774,11 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
     }
     ranks.sort_unstable();
     ranks.dedup();
+    if a.rounds == 0 {
+        return Err(Error::Other(
+            "--rounds 0: expected a count of rounds >= 1 (1: none beyond the table's runs)".into(),
+        ));
+    }
     if ranks.iter().any(|&r| r > 1) && peers.iter().any(|&e| e != Engine::Liggghts) {
         return Err(Error::Other(
             "--mpi: only LIGGGHTS runs as an MPI job; time YADE in a separate bench with --mpi 1"
@@ -705,6 +788,12 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
     let mut rows: Vec<Row> = Vec::new();
     let mut sizes = a.sizes.clone();
     sizes.sort_unstable();
+    sizes.dedup();
+    // the smallest size's setup and settled packing, which each larger size's fastest
+    // one-thread world is timed against in alternation (its 104 B per sphere count in the
+    // larger sizes' peak memory: 2 B per particle at 200,000 against 4,000)
+    let mut smallest: Option<(Setup, Vec<Sphere>)> = None;
+    let mut rounds: Vec<PeerRounds> = Vec::new();
     for &n in &sizes {
         let setup = if n == base_setup.count {
             base_setup.clone()
@@ -723,6 +812,10 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 let against_scalar = threads == 1
                     && kernel != PairKernel::Scalar
                     && kernels.contains(&PairKernel::Scalar);
+                let against_smaller = smallest
+                    .as_ref()
+                    .filter(|_| with_compiled_out)
+                    .map(|(setup, spheres)| (setup, spheres.as_slice()));
                 let nt = native(NativeJob {
                     setup: &setup,
                     steps: a.steps,
@@ -732,6 +825,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     with_compiled_out,
                     against_scalar,
                     against_one_thread: threads > 1,
+                    against_smaller,
                     packed: packed.take(),
                 })?;
                 rows.push(Row {
@@ -747,6 +841,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peer: None,
                     peer_runs: None,
                     round_trip_ns: nt.round_trip_ns,
+                    against_smaller: nt.against_smaller,
                 });
                 if let Some(alt) = nt.compiled_out {
                     rows.push(Row {
@@ -765,12 +860,13 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                         peer: None,
                         peer_runs: None,
                         round_trip_ns: None,
+                        against_smaller: None,
                     });
                 }
                 packed = Some(nt.packed);
             }
         }
-        let packed = packed.unwrap_or_default();
+        let mut packed = packed.unwrap_or_default();
         for &e in &peers {
             for &r in &ranks {
                 eprintln!("[bench] N = {n}: {e}, {r} rank(s)");
@@ -795,11 +891,68 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     peer: Some((e, r)),
                     peer_runs: Some([settle, discharge]),
                     round_trip_ns: None,
+                    against_smaller: None,
                 });
             }
         }
+        if a.rounds > 1 && !peers.is_empty() && a.threads.contains(&1) {
+            let kernel = *kernels
+                .last()
+                .expect("kernels_of gives at least one kernel");
+            let mut job = PeerRounds {
+                n,
+                kernel,
+                peers: peers.clone(),
+                ratios: vec![Default::default(); peers.len()],
+            };
+            for round in 0..a.rounds {
+                eprintln!("[bench] N = {n}: round {} of {}", round + 1, a.rounds);
+                let time_peers = |packed: &[Sphere]| -> Result<Vec<Throughput>> {
+                    let time = |e: Engine| -> Result<Throughput> {
+                        Ok(Throughput {
+                            settle: peer(&setup, e, 1, packed, a.steps, true)?.cpu,
+                            discharge: peer(&setup, e, 1, packed, a.steps, false)?.cpu,
+                        })
+                    };
+                    peers.iter().map(|&e| time(e)).collect()
+                };
+                // which goes first alternates, so that a drift of the host's pace within a
+                // round falls on both alike over the rounds
+                let peer_first = round % 2 == 1;
+                let early = match peer_first {
+                    true => Some(time_peers(&packed)?),
+                    false => None,
+                };
+                let nt = native(NativeJob {
+                    setup: &setup,
+                    steps: a.steps,
+                    settle: a.settle,
+                    threads: 1,
+                    kernel,
+                    with_compiled_out: false,
+                    against_scalar: false,
+                    against_one_thread: false,
+                    against_smaller: None,
+                    packed: Some(packed),
+                })?;
+                packed = nt.packed;
+                let peer_times = match early {
+                    Some(t) => t,
+                    None => time_peers(&packed)?,
+                };
+                for (r, t) in job.ratios.iter_mut().zip(&peer_times) {
+                    r[0].push(nt.cpu.settle / t.settle);
+                    r[1].push(nt.cpu.discharge / t.discharge);
+                }
+            }
+            rounds.push(job);
+        }
+        if smallest.is_none() && sizes.len() > 1 {
+            smallest = Some((setup, packed));
+        }
     }
-    let md = table(&a, &rows);
+    let mut md = table(&a, &rows);
+    peer_rounds(&mut md, &rounds);
     print!("{md}");
     if let Some(p) = &a.out {
         write_atomic(p, md.as_bytes())?;
@@ -816,7 +969,7 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             .join(",")
     };
     let cmd = format!(
-        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --kernels {} --peers {}{}",
+        "freshdem bench {} --sizes {} --steps {} --settle {} --threads {} --kernels {} --peers {}{}{}",
         a.scene.display(),
         list(&a.sizes),
         a.steps,
@@ -828,6 +981,11 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             String::new()
         } else {
             format!(" --mpi {}", list(&a.mpi))
+        },
+        if a.rounds == 1 {
+            String::new()
+        } else {
+            format!(" --rounds {}", a.rounds)
         }
     );
     let _ = writeln!(
@@ -909,8 +1067,49 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
     longer_peer_runs(&mut s, a.steps, rows);
     ratio_blocks(&mut s, rows);
     round_trips(&mut s, rows);
-    scaling(&mut s, rows);
+    scaling(&mut s, a.steps, rows);
     s
+}
+
+/// `--rounds`: the fastest native kernel on one thread and each serial peer, timed one after
+/// the other in each round at size `n`.
+struct PeerRounds {
+    n: usize,
+    kernel: PairKernel,
+    peers: Vec<Engine>,
+    /// Per peer: native / peer (CPU throughput) per round, settle and discharge.
+    ratios: Vec<[Vec<f64>; 2]>,
+}
+
+/// The notes of `--rounds`: per size and peer, the mean native / peer ratio over the rounds
+/// with its 95% t interval, and each round's ratio.
+fn peer_rounds(s: &mut String, rounds: &[PeerRounds]) {
+    for r in rounds {
+        for (e, [settle, discharge]) in r.peers.iter().zip(&r.ratios) {
+            let phase = |name: &str, v: &[f64]| {
+                let each: Vec<String> = v.iter().map(|x| format!("{x:.2}")).collect();
+                let each = each.join(", ");
+                match mean_ci(v, 0.95) {
+                    Some(c) => format!(
+                        "{name} {:.2} (95% interval {:.2}–{:.2}; rounds {each})",
+                        c.mean, c.lo, c.hi
+                    ),
+                    None => format!("{name}: rounds {each}"),
+                }
+            };
+            let _ = writeln!(
+                s,
+                "\n{e} at N = {}, in {} rounds that each time native (1 thread, {}) and the \
+                 serial peer on the same packing one after the other (which goes first \
+                 alternating): native / {e}, mean of the rounds: {}; {}.",
+                r.n,
+                settle.len(),
+                r.kernel.name(),
+                phase("settle", settle),
+                phase("discharge", discharge)
+            );
+        }
+    }
 }
 
 /// A note under the table with the spread of each ratio timed in alternation, from its blocks
@@ -990,8 +1189,9 @@ fn longer_peer_runs(s: &mut String, steps: u64, rows: &[Row]) {
 }
 
 /// With several sizes, each native row's figures over the same row's at the smallest size
-/// (the performance issue's cost-linear-in-N check): CPU time, wall time for two threads.
-fn scaling(s: &mut String, rows: &[Row]) {
+/// (the performance issue's cost-linear-in-N check): CPU time, wall time for two threads; for
+/// the rows timed against the smallest size in alternation, that ratio too.
+fn scaling(s: &mut String, steps: u64, rows: &[Row]) {
     let Some(n0) = rows.iter().map(|r| r.n).min() else {
         return;
     };
@@ -1012,24 +1212,46 @@ fn scaling(s: &mut String, rows: &[Row]) {
     let _ = writeln!(
         s,
         "\nAgainst N = {n0}: each native row's particle-steps per second over the same row's at \
-         N = {n0} (CPU time; wall time for two threads).\n"
+         N = {n0} (CPU time; wall time for two threads), from the two rows' separate runs, \
+         which a host whose pace drifts reads apart. For the fastest kernel on one thread also in alternation: a world of \
+         each size from the rows' packings, timed on CPU time in alternating chunks, 100 steps \
+         of the larger against as many particle-steps of the smaller (which starts again from \
+         its packing every {steps} steps); the ratio of the totals, then the mean and 95% \
+         interval of the ratio per block of {BLOCK_PAIRS} chunk pairs.\n"
     );
     let _ = writeln!(
         s,
-        "| N | engine | settle / N = {n0} | discharge / N = {n0} |"
+        "| N | engine | settle / N = {n0} | discharge / N = {n0} | settle / N = {n0}, in \
+         alternation | discharge / N = {n0}, in alternation |"
     );
-    let _ = writeln!(s, "|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
     for (r, base) in pairs {
         let (Some(t), Some(t0)) = (figure(r), figure(base)) else {
             continue;
         };
+        let alternated = |phase: usize| {
+            let Some(alt) = &r.against_smaller else {
+                return "-".to_string();
+            };
+            let (a, b) = match phase {
+                0 => (alt.a.settle, alt.b.settle),
+                _ => (alt.a.discharge, alt.b.discharge),
+            };
+            let whole = ratio(Some(a), Some(b));
+            match &alt.blocks[phase] {
+                Some(c) => format!("{whole} ({:.3}, {:.3}–{:.3})", c.mean, c.lo, c.hi),
+                None => format!("{whole} (fewer than two whole blocks)"),
+            }
+        };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             r.n,
             r.engine,
             ratio(Some(t.settle), Some(t0.settle)),
-            ratio(Some(t.discharge), Some(t0.discharge))
+            ratio(Some(t.discharge), Some(t0.discharge)),
+            alternated(0),
+            alternated(1)
         );
     }
 }
