@@ -904,6 +904,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 kernel,
                 peers: peers.clone(),
                 ratios: vec![Default::default(); peers.len()],
+                speeds: vec![Vec::new(); peers.len()],
             };
             for round in 0..a.rounds {
                 eprintln!("[bench] N = {n}: round {} of {}", round + 1, a.rounds);
@@ -940,9 +941,10 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     Some(t) => t,
                     None => time_peers(&packed)?,
                 };
-                for (r, t) in job.ratios.iter_mut().zip(&peer_times) {
+                for ((r, v), t) in job.ratios.iter_mut().zip(&mut job.speeds).zip(&peer_times) {
                     r[0].push(nt.cpu.settle / t.settle);
                     r[1].push(nt.cpu.discharge / t.discharge);
+                    v.push(*t);
                 }
             }
             rounds.push(job);
@@ -1079,13 +1081,21 @@ struct PeerRounds {
     peers: Vec<Engine>,
     /// Per peer: native / peer (CPU throughput) per round, settle and discharge.
     ratios: Vec<[Vec<f64>; 2]>,
+    /// Per peer: its own CPU throughputs over the rounds, which tell how fast the host ran it.
+    speeds: Vec<Vec<Throughput>>,
 }
 
 /// The notes of `--rounds`: per size and peer, the mean native / peer ratio over the rounds
 /// with its 95% t interval, and each round's ratio.
 fn peer_rounds(s: &mut String, rounds: &[PeerRounds]) {
     for r in rounds {
-        for (e, [settle, discharge]) in r.peers.iter().zip(&r.ratios) {
+        let peers = r.peers.iter().zip(&r.ratios).zip(&r.speeds);
+        for ((e, [settle, discharge]), speeds) in peers {
+            let range = |f: fn(&Throughput) -> f64| {
+                let lo = speeds.iter().map(f).fold(f64::INFINITY, f64::min);
+                let hi = speeds.iter().map(f).fold(0.0, f64::max);
+                format!("{lo:.2e}–{hi:.2e}")
+            };
             let phase = |name: &str, v: &[f64]| {
                 let each: Vec<String> = v.iter().map(|x| format!("{x:.2}")).collect();
                 let each = each.join(", ");
@@ -1101,12 +1111,15 @@ fn peer_rounds(s: &mut String, rounds: &[PeerRounds]) {
                 s,
                 "\n{e} at N = {}, in {} rounds that each time native (1 thread, {}) and the \
                  serial peer on the same packing one after the other (which goes first \
-                 alternating): native / {e}, mean of the rounds: {}; {}.",
+                 alternating): native / {e}, mean of the rounds: {}; {}. {e} ran at {} / {} \
+                 particle-steps per CPU second (settle / discharge) over the rounds.",
                 r.n,
                 settle.len(),
                 r.kernel.name(),
                 phase("settle", settle),
-                phase("discharge", discharge)
+                phase("discharge", discharge),
+                range(|t| t.settle),
+                range(|t| t.discharge)
             );
         }
     }
