@@ -258,6 +258,13 @@ fn bad_rank_counts_are_refused() {
     assert!(!r.status.success());
     let e = String::from_utf8_lossy(&r.stderr);
     assert!(e.contains("--rounds") && e.contains(">= 1"), "{e}");
+    let r = bench(&["--peers", "", "--rounds", "3"]);
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        e.contains("--rounds 3") && e.contains("expected a peer"),
+        "{e}"
+    );
 }
 
 /// A peer whose start-up (here a LIGGGHTS behind a 1 s sleep) outweighs the run of `--steps`

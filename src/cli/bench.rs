@@ -779,6 +779,13 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
             "--rounds 0: expected a count of rounds >= 1 (1: none beyond the table's runs)".into(),
         ));
     }
+    if a.rounds > 1 && (peers.is_empty() || !a.threads.contains(&1)) {
+        return Err(Error::Other(format!(
+            "--rounds {}: rounds time one native thread against each peer: expected a peer \
+             (--peers liggghts,yade) and 1 among --threads",
+            a.rounds
+        )));
+    }
     if ranks.iter().any(|&r| r > 1) && peers.iter().any(|&e| e != Engine::Liggghts) {
         return Err(Error::Other(
             "--mpi: only LIGGGHTS runs as an MPI job; time YADE in a separate bench with --mpi 1"
@@ -895,10 +902,8 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 });
             }
         }
-        if a.rounds > 1 && !peers.is_empty() && a.threads.contains(&1) {
-            let kernel = *kernels
-                .last()
-                .expect("kernels_of gives at least one kernel");
+        // (kernels_of gives at least one kernel; the checks above, a peer and one thread)
+        if let (true, Some(&kernel)) = (a.rounds > 1, kernels.last()) {
             let mut job = PeerRounds {
                 n,
                 kernel,
@@ -1226,11 +1231,12 @@ fn scaling(s: &mut String, steps: u64, rows: &[Row]) {
         s,
         "\nAgainst N = {n0}: each native row's particle-steps per second over the same row's at \
          N = {n0} (CPU time; wall time for two threads), from the two rows' separate runs, \
-         which a host whose pace drifts reads apart. For the fastest kernel on one thread also in alternation: a world of \
-         each size from the rows' packings, timed on CPU time in alternating chunks, 100 steps \
-         of the larger against as many particle-steps of the smaller (which starts again from \
-         its packing every {steps} steps); the ratio of the totals, then the mean and 95% \
-         interval of the ratio per block of {BLOCK_PAIRS} chunk pairs.\n"
+         which a host whose pace drifts reads apart. For the fastest kernel on one thread \
+         also in alternation: a world of each size from the rows' packings, timed on CPU time \
+         in alternating chunks, 100 steps of the larger against as many particle-steps of the \
+         smaller (which starts again from its packing every {steps} steps); the ratio of the \
+         totals, then the mean and 95% interval of the ratio per block of {BLOCK_PAIRS} chunk \
+         pairs.\n"
     );
     let _ = writeln!(
         s,
