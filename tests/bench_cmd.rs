@@ -58,17 +58,12 @@ fn positive(cell: &str) -> f64 {
     v
 }
 
-#[test]
-fn table_has_native_liggghts_and_its_mpi_job() {
-    if !peer_available(Engine::Liggghts) {
-        return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("bench.md");
-    // the small funnel refined to 4000 spheres: over 1000 steps (or 4 or 16 times that, if the
-    // start-up outweighs them) it keeps its spheres, where 300 spheres of 2.5 mm leave it
-    // within 0.2 s and leave a timed part within the start-up's scatter
-    let r = bench(&[
+/// The scalar kernel against LIGGGHTS with `extra` arguments. The small funnel refined to 4000
+/// spheres: over 1000 steps (or 4 or 16 times that, if the start-up outweighs them) it keeps
+/// its spheres, where 300 spheres of 2.5 mm leave it within 0.2 s and leave a timed part
+/// within the start-up's scatter.
+fn scalar_against_liggghts(extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
         "--sizes",
         "4000",
         "--steps",
@@ -79,11 +74,19 @@ fn table_has_native_liggghts_and_its_mpi_job() {
         "scalar",
         "--peers",
         "liggghts",
-        "--mpi",
-        "1,2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    bench(&args)
+}
+
+#[test]
+fn table_has_native_liggghts_and_its_mpi_job() {
+    if !peer_available(Engine::Liggghts) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench.md");
+    let r = scalar_against_liggghts(&["--mpi", "1,2", "--out", out.to_str().unwrap()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let table = std::fs::read_to_string(&out).unwrap();
     assert!(
@@ -200,20 +203,7 @@ fn rounds_give_the_peer_ratio_per_round_and_its_mean() {
     if !peer_available(Engine::Liggghts) {
         return;
     }
-    let r = bench(&[
-        "--sizes",
-        "4000",
-        "--steps",
-        "1000",
-        "--settle",
-        "0.01",
-        "--kernels",
-        "scalar",
-        "--peers",
-        "liggghts",
-        "--rounds",
-        "2",
-    ]);
+    let r = scalar_against_liggghts(&["--rounds", "2"]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let out = String::from_utf8_lossy(&r.stdout);
     assert!(out.contains("--peers liggghts --rounds 2`"), "{out}");
@@ -244,26 +234,25 @@ fn rounds_give_the_peer_ratio_per_round_and_its_mean() {
     }
 }
 
+/// `freshdem bench args` fails with a message naming each of `wants`.
+fn refused(args: &[&str], wants: &[&str]) {
+    let r = bench(args);
+    assert!(!r.status.success(), "{args:?} ran");
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(wants.iter().all(|w| e.contains(w)), "{args:?}: {e}");
+}
+
 #[test]
-fn bad_rank_counts_are_refused() {
-    let r = bench(&["--peers", "liggghts", "--mpi", "0"]);
-    assert!(!r.status.success());
-    let e = String::from_utf8_lossy(&r.stderr);
-    assert!(e.contains("--mpi") && e.contains(">= 1"), "{e}");
-    let r = bench(&["--peers", "yade", "--mpi", "1,2"]);
-    assert!(!r.status.success());
-    let e = String::from_utf8_lossy(&r.stderr);
-    assert!(e.contains("--mpi") && e.contains("only LIGGGHTS"), "{e}");
-    let r = bench(&["--peers", "", "--rounds", "0"]);
-    assert!(!r.status.success());
-    let e = String::from_utf8_lossy(&r.stderr);
-    assert!(e.contains("--rounds") && e.contains(">= 1"), "{e}");
-    let r = bench(&["--peers", "", "--rounds", "3"]);
-    assert!(!r.status.success());
-    let e = String::from_utf8_lossy(&r.stderr);
-    assert!(
-        e.contains("--rounds 3") && e.contains("expected a peer"),
-        "{e}"
+fn bad_rank_and_round_counts_are_refused() {
+    refused(&["--peers", "liggghts", "--mpi", "0"], &["--mpi", ">= 1"]);
+    refused(
+        &["--peers", "yade", "--mpi", "1,2"],
+        &["--mpi", "only LIGGGHTS"],
+    );
+    refused(&["--peers", "", "--rounds", "0"], &["--rounds", ">= 1"]);
+    refused(
+        &["--peers", "", "--rounds", "3"],
+        &["--rounds 3", "expected a peer"],
     );
 }
 
