@@ -361,15 +361,15 @@ impl<'a> WithLaw for NativeJob<'a> {
         // timed in alternating chunks so that both see the same machine load: throughputs of
         // (a, b) by `clock` for the settle and the discharge
         let alternating = |rival: Rival<'a>, clock: Clock| -> Result<Alternation> {
+            // b: one thread, of this job's size or the rival's
             let make_b = |open: bool| -> Result<World<M>> {
-                let mut b = match rival.size {
-                    None => make(open)?,
-                    Some((setup, spheres)) => make_of(setup, spheres, 1, open)?,
+                let (setup, spheres): (&Setup, &[Sphere]) = match rival.size {
+                    Some(size) => size,
+                    None => (self.setup, &packed),
                 };
+                let mut b = make_of(setup, spheres, 1, open)?;
                 b.set_kernel(KernelChoice::Fixed(rival.kernel))
                     .map_err(|e| Error::Other(format!("--kernels: {e}")))?;
-                b.set_threads(rival.threads)
-                    .map_err(|e| Error::Other(e.to_string()))?;
                 Ok(b)
             };
             // b's chunk has as many particles-steps as a's: a smaller world takes more steps,
@@ -462,7 +462,6 @@ impl<'a> WithLaw for NativeJob<'a> {
         let same_size = |kernel: PairKernel, strip: bool| Rival {
             kernel,
             strip,
-            threads: 1,
             size: None,
         };
         let compiled_out = match self.with_compiled_out {
@@ -507,14 +506,13 @@ impl<'a> WithLaw for NativeJob<'a> {
     }
 }
 
-/// The second world of an alternation: how it differs from the job's own.
+/// The second world of an alternation, on one thread: how it differs from the job's own.
 #[derive(Clone, Copy)]
 struct Rival<'s> {
     kernel: PairKernel,
     /// It steps without the optional effect stages (which must give the full step's bits).
     strip: bool,
-    threads: usize,
-    /// Another size: its setup and settled packing (one thread).
+    /// Another size: its setup and settled packing.
     size: Option<(&'s Setup, &'s [Sphere])>,
 }
 
@@ -814,14 +812,15 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     "[bench] N = {n}: native, {threads} thread(s), {} kernel",
                     kernel.name()
                 );
-                // the compiled-out comparison once per size, with the fastest kernel
-                let with_compiled_out = threads == 1 && Some(&kernel) == kernels.last();
+                // the compiled-out comparison and the one against the smallest size once per
+                // size, with the fastest kernel on one thread
+                let fastest_one_thread = threads == 1 && Some(&kernel) == kernels.last();
                 let against_scalar = threads == 1
                     && kernel != PairKernel::Scalar
                     && kernels.contains(&PairKernel::Scalar);
                 let against_smaller = smallest
                     .as_ref()
-                    .filter(|_| with_compiled_out)
+                    .filter(|_| fastest_one_thread)
                     .map(|(setup, spheres)| (setup, spheres.as_slice()));
                 let nt = native(NativeJob {
                     setup: &setup,
@@ -829,7 +828,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     settle: a.settle,
                     threads,
                     kernel,
-                    with_compiled_out,
+                    with_compiled_out: fastest_one_thread,
                     against_scalar,
                     against_one_thread: threads > 1,
                     against_smaller,
@@ -908,20 +907,20 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                 n,
                 kernel,
                 peers: peers.clone(),
-                ratios: vec![Default::default(); peers.len()],
-                speeds: vec![Vec::new(); peers.len()],
+                native: Vec::new(),
+                peer: vec![Vec::new(); peers.len()],
+            };
+            let time_peers = |packed: &[Sphere]| -> Result<Vec<Throughput>> {
+                let time = |e: Engine| -> Result<Throughput> {
+                    Ok(Throughput {
+                        settle: peer(&setup, e, 1, packed, a.steps, true)?.cpu,
+                        discharge: peer(&setup, e, 1, packed, a.steps, false)?.cpu,
+                    })
+                };
+                peers.iter().map(|&e| time(e)).collect()
             };
             for round in 0..a.rounds {
                 eprintln!("[bench] N = {n}: round {} of {}", round + 1, a.rounds);
-                let time_peers = |packed: &[Sphere]| -> Result<Vec<Throughput>> {
-                    let time = |e: Engine| -> Result<Throughput> {
-                        Ok(Throughput {
-                            settle: peer(&setup, e, 1, packed, a.steps, true)?.cpu,
-                            discharge: peer(&setup, e, 1, packed, a.steps, false)?.cpu,
-                        })
-                    };
-                    peers.iter().map(|&e| time(e)).collect()
-                };
                 // which goes first alternates, so that a drift of the host's pace within a
                 // round falls on both alike over the rounds
                 let peer_first = round % 2 == 1;
@@ -946,10 +945,9 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     Some(t) => t,
                     None => time_peers(&packed)?,
                 };
-                for ((r, v), t) in job.ratios.iter_mut().zip(&mut job.speeds).zip(&peer_times) {
-                    r[0].push(nt.cpu.settle / t.settle);
-                    r[1].push(nt.cpu.discharge / t.discharge);
-                    v.push(*t);
+                job.native.push(nt.cpu);
+                for (v, t) in job.peer.iter_mut().zip(peer_times) {
+                    v.push(t);
                 }
             }
             rounds.push(job);
@@ -1084,18 +1082,26 @@ struct PeerRounds {
     n: usize,
     kernel: PairKernel,
     peers: Vec<Engine>,
-    /// Per peer: native / peer (CPU throughput) per round, settle and discharge.
-    ratios: Vec<[Vec<f64>; 2]>,
-    /// Per peer: its own CPU throughputs over the rounds, which tell how fast the host ran it.
-    speeds: Vec<Vec<Throughput>>,
+    /// The native CPU throughput of each round.
+    native: Vec<Throughput>,
+    /// Per peer: its CPU throughput of each round.
+    peer: Vec<Vec<Throughput>>,
 }
 
 /// The notes of `--rounds`: per size and peer, the mean native / peer ratio over the rounds
 /// with its 95% t interval, and each round's ratio.
 fn peer_rounds(s: &mut String, rounds: &[PeerRounds]) {
     for r in rounds {
-        let peers = r.peers.iter().zip(&r.ratios).zip(&r.speeds);
-        for ((e, [settle, discharge]), speeds) in peers {
+        for (e, speeds) in r.peers.iter().zip(&r.peer) {
+            // native / peer per round
+            let ratios = |f: fn(&Throughput) -> f64| -> Vec<f64> {
+                r.native
+                    .iter()
+                    .zip(speeds)
+                    .map(|(n, p)| f(n) / f(p))
+                    .collect()
+            };
+            let (settle, discharge) = (ratios(|t| t.settle), ratios(|t| t.discharge));
             let range = |f: fn(&Throughput) -> f64| {
                 let lo = speeds.iter().map(f).fold(f64::INFINITY, f64::min);
                 let hi = speeds.iter().map(f).fold(0.0, f64::max);
@@ -1121,8 +1127,8 @@ fn peer_rounds(s: &mut String, rounds: &[PeerRounds]) {
                 r.n,
                 settle.len(),
                 r.kernel.name(),
-                phase("settle", settle),
-                phase("discharge", discharge),
+                phase("settle", &settle),
+                phase("discharge", &discharge),
                 range(|t| t.settle),
                 range(|t| t.discharge)
             );
