@@ -12,12 +12,19 @@
 use core::arch::x86_64::*;
 use glam::DVec3;
 
-/// `v += a * (h * s)` for four spheres from `p` (flat f64 index 3 p): `a`, `v` flat arrays, `s`
-/// one factor per sphere. Lane l of vector c belongs to sphere (4 c + l) / 3: the factors of
+/// `v += a * (h * s)`, `KICKS` times, for four spheres from `p` (flat f64 index 3 p): `a`, `v`
+/// flat arrays, `s` one factor per sphere (two kicks: two roundings of the same increment, the
+/// bits of two passes). Lane l of vector c belongs to sphere (4 c + l) / 3: the factors of
 /// spheres (0, 0, 0, 1), (1, 1, 2, 2) and (2, 3, 3, 3).
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn kick4(v: *mut f64, a: *const f64, s: *const f64, h: __m256d, p: usize) -> [__m256d; 3] {
+unsafe fn kick4<const KICKS: usize>(
+    v: *mut f64,
+    a: *const f64,
+    s: *const f64,
+    h: __m256d,
+    p: usize,
+) -> [__m256d; 3] {
     let hs = _mm256_mul_pd(h, _mm256_loadu_pd(s.add(p)));
     let spread = [
         _mm256_permute4x64_pd::<0b01_00_00_00>(hs),
@@ -27,10 +34,11 @@ unsafe fn kick4(v: *mut f64, a: *const f64, s: *const f64, h: __m256d, p: usize)
     let mut out = [_mm256_setzero_pd(); 3];
     for (c, o) in out.iter_mut().enumerate() {
         let at = 3 * p + 4 * c;
-        let nv = _mm256_add_pd(
-            _mm256_loadu_pd(v.add(at)),
-            _mm256_mul_pd(_mm256_loadu_pd(a.add(at)), spread[c]),
-        );
+        let dv = _mm256_mul_pd(_mm256_loadu_pd(a.add(at)), spread[c]);
+        let mut nv = _mm256_loadu_pd(v.add(at));
+        for _ in 0..KICKS {
+            nv = _mm256_add_pd(nv, dv);
+        }
         _mm256_storeu_pd(v.add(at), nv);
         *o = nv;
     }
@@ -64,21 +72,21 @@ pub unsafe fn kick(
     let (v, w) = (flat_mut(vel), flat_mut(omega));
     let mut p = 0;
     while p + 4 <= n {
-        kick4(v, flat(force), inv_mass.as_ptr(), hv, p);
-        kick4(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        kick4::<1>(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick4::<1>(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         p += 4;
     }
     p
 }
 
-/// Half kick and drift of the spheres `0..4 k` of `0..vel.len()` ([`kick`], then `x += v
-/// dt`). Returns 4 k, and true if one of them is farther than sqrt(lim2) from `built`.
+/// `KICKS` half kicks and the drift of the spheres `0..4 k` of `0..vel.len()` ([`kick`]
+/// `KICKS` times, then `x += v dt`, as [`super::avx512_kick::kick_drift`]). Returns 4 k, and true if one of them is farther than sqrt(lim2) from `built`.
 ///
 /// # Safety
 /// As [`kick`]; `pos` and `built` at least `vel.len()` long too.
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
-pub unsafe fn kick_drift(
+pub unsafe fn kick_drift<const KICKS: usize>(
     force: &[DVec3],
     torque: &[DVec3],
     inv_mass: &[f64],
@@ -97,8 +105,8 @@ pub unsafe fn kick_drift(
     let mut moved = false;
     let mut p = 0;
     while p + 4 <= n {
-        let nv = kick4(v, flat(force), inv_mass.as_ptr(), hv, p);
-        kick4(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        let nv = kick4::<KICKS>(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick4::<KICKS>(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         // squared displacement components of the four spheres, flat
         let mut sq = [0.0; 12];
         for (c, vc) in nv.iter().enumerate() {
@@ -125,6 +133,13 @@ mod tests {
             return;
         }
         // SAFETY: the CPU has the instructions (checked above)
-        unsafe { super::super::kick_check::check(4, super::kick_drift, super::kick) };
+        unsafe {
+            super::super::kick_check::check(
+                4,
+                super::kick_drift::<1>,
+                super::kick_drift::<2>,
+                super::kick,
+            )
+        };
     }
 }

@@ -27,21 +27,29 @@ const SPREAD: [[i64; 8]; 3] = {
     t
 };
 
-/// `v += a * (h * s)` for eight spheres from `p` (flat f64 index 3 p): `a`, `v` flat arrays, `s`
-/// one factor per sphere.
+/// `v += a * (h * s)`, `KICKS` times, for eight spheres from `p` (flat f64 index 3 p): `a`, `v`
+/// flat arrays, `s` one factor per sphere. Two kicks are two roundings of the same increment:
+/// the bits of two passes.
 #[inline]
 #[target_feature(enable = "avx512f")]
-unsafe fn kick8(v: *mut f64, a: *const f64, s: *const f64, h: __m512d, p: usize) -> [__m512d; 3] {
+unsafe fn kick8<const KICKS: usize>(
+    v: *mut f64,
+    a: *const f64,
+    s: *const f64,
+    h: __m512d,
+    p: usize,
+) -> [__m512d; 3] {
     let hs = _mm512_mul_pd(h, _mm512_loadu_pd(s.add(p)));
     let mut out = [_mm512_setzero_pd(); 3];
     for (c, o) in out.iter_mut().enumerate() {
         let idx = _mm512_loadu_epi64(SPREAD[c].as_ptr());
         let f = _mm512_permutexvar_pd(idx, hs);
         let at = 3 * p + 8 * c;
-        let nv = _mm512_add_pd(
-            _mm512_loadu_pd(v.add(at)),
-            _mm512_mul_pd(_mm512_loadu_pd(a.add(at)), f),
-        );
+        let dv = _mm512_mul_pd(_mm512_loadu_pd(a.add(at)), f);
+        let mut nv = _mm512_loadu_pd(v.add(at));
+        for _ in 0..KICKS {
+            nv = _mm512_add_pd(nv, dv);
+        }
         _mm512_storeu_pd(v.add(at), nv);
         *o = nv;
     }
@@ -75,21 +83,23 @@ pub unsafe fn kick(
     let (v, w) = (flat_mut(vel), flat_mut(omega));
     let mut p = 0;
     while p + 8 <= n {
-        kick8(v, flat(force), inv_mass.as_ptr(), hv, p);
-        kick8(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        kick8::<1>(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick8::<1>(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         p += 8;
     }
     p
 }
 
-/// Half kick and drift of the spheres `0..8 k` of `0..vel.len()` ([`kick`], then `x += v
-/// dt`). Returns 8 k, and true if one of them is farther than sqrt(lim2) from `built`.
+/// `KICKS` half kicks and the drift of the spheres `0..8 k` of `0..vel.len()` ([`kick`]
+/// `KICKS` times, then `x += v dt`; two kicks are the previous step's second half kick and
+/// this step's first, with the same force). Returns 8 k, and true if one of them is farther
+/// than sqrt(lim2) from `built`.
 ///
 /// # Safety
 /// As [`kick`]; `pos` and `built` at least `vel.len()` long too.
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx512f")]
-pub unsafe fn kick_drift(
+pub unsafe fn kick_drift<const KICKS: usize>(
     force: &[DVec3],
     torque: &[DVec3],
     inv_mass: &[f64],
@@ -123,8 +133,8 @@ pub unsafe fn kick_drift(
     let mut moved: __mmask8 = 0;
     let mut p = 0;
     while p + 8 <= n {
-        let nv = kick8(v, flat(force), inv_mass.as_ptr(), hv, p);
-        kick8(w, flat(torque), inv_inertia.as_ptr(), hv, p);
+        let nv = kick8::<KICKS>(v, flat(force), inv_mass.as_ptr(), hv, p);
+        kick8::<KICKS>(w, flat(torque), inv_inertia.as_ptr(), hv, p);
         let mut sq = [_mm512_setzero_pd(); 3];
         for c in 0..3 {
             let at = 3 * p + 8 * c;
@@ -153,6 +163,13 @@ mod tests {
             return;
         }
         // SAFETY: the CPU has the instructions (checked above)
-        unsafe { super::super::kick_check::check(8, super::kick_drift, super::kick) };
+        unsafe {
+            super::super::kick_check::check(
+                8,
+                super::kick_drift::<1>,
+                super::kick_drift::<2>,
+                super::kick,
+            )
+        };
     }
 }

@@ -26,11 +26,13 @@ pub type Kick =
 
 /// Checks the loops of a kernel of `lanes` spheres per iteration on `2 lanes + 3` spheres (the
 /// loops do the first `2 lanes`, the caller the tail): the same bits as the scalar loop, and
-/// the moved test true just below the largest displacement and false just above it.
+/// the moved test true just below the largest displacement and false just above it. `kick2_drift`
+/// is the fused pass (two half kicks with the same force, then the drift): the bits of a half
+/// kick followed by `kick_drift`.
 ///
 /// # Safety
 /// The CPU must run the kernel's instructions.
-pub unsafe fn check(lanes: usize, kick_drift: KickDrift, kick: Kick) {
+pub unsafe fn check(lanes: usize, kick_drift: KickDrift, kick2_drift: KickDrift, kick: Kick) {
     let n = 2 * lanes + 3;
     let mut r = rand::rngs::StdRng::seed_from_u64(7);
     let v3 = |r: &mut rand::rngs::StdRng| -> Vec<DVec3> {
@@ -49,17 +51,20 @@ pub unsafe fn check(lanes: usize, kick_drift: KickDrift, kick: Kick) {
             .collect::<Vec<_>>()
     };
     let head = 2 * lanes;
-    let scalar = |lim2: f64| {
+    let scalar_kicks = |lim2: f64, kicks: usize| {
         let (mut vs, mut ws, mut xs) = (v0.clone(), w0.clone(), x0.clone());
         let mut moved = false;
         for a in 0..head {
-            vs[a] += f[a] * (h * im[a]);
-            ws[a] += t[a] * (h * ii[a]);
+            for _ in 0..kicks {
+                vs[a] += f[a] * (h * im[a]);
+                ws[a] += t[a] * (h * ii[a]);
+            }
             xs[a] += vs[a] * dt;
             moved |= (xs[a] - built[a]).length_squared() > lim2;
         }
         (vs, ws, xs, moved)
     };
+    let scalar = |lim2: f64| scalar_kicks(lim2, 1);
     // limits just above and below the largest displacement of the head (whichever lane it is
     // in); the tail's spheres are not tested
     let moved_to = scalar(0.0).2;
@@ -81,6 +86,22 @@ pub unsafe fn check(lanes: usize, kick_drift: KickDrift, kick: Kick) {
             (bits(&vs), bits(&ws), bits(&xs))
         );
     }
+    // the fused pass: a half kick then a half kick and drift, in one pass
+    let (vs, ws, xs, _) = scalar_kicks(0.0, 2);
+    let (mut vv, mut wv, mut xv) = (v0.clone(), w0.clone(), x0.clone());
+    let done = kick2_drift(
+        &f, &t, &im, &ii, &mut vv, &mut wv, &mut xv, &built, h, dt, 0.0,
+    );
+    assert_eq!(done.0, head);
+    assert_eq!(
+        (bits(&vv), bits(&wv), bits(&xv)),
+        (bits(&vs), bits(&ws), bits(&xs))
+    );
+    assert_ne!(
+        bits(&xs),
+        bits(&scalar(0.0).2),
+        "two kicks moved as far as one"
+    );
     let (vs, ws, _, _) = scalar(0.0);
     let (mut vv, mut wv) = (v0.clone(), w0.clone());
     assert_eq!(kick(&f, &t, &im, &ii, &mut vv, &mut wv, h), head);

@@ -40,4 +40,4 @@ pub use kernel::{KernelChoice, PairKernel};
 pub use pair_prefetch::FROM_SPHERES as PREFETCH_FROM_SPHERES;
 pub use particles::{Particles, Sphere};
 pub use watchdog::{Watchdog, WatchdogError};
-pub use world::{Exit, World};
+pub use world::{Exit, StepView, World};

@@ -41,6 +41,34 @@ pub struct Exit {
     pub mass: f64,
 }
 
+/// What the stop test of [`World::advance`] reads after a step: its time, step count, exits
+/// and the spheres left; not the velocities, which still lack the step's second half kick.
+pub struct StepView<'a, M: ContactLaw> {
+    world: &'a World<M>,
+}
+
+impl<M: ContactLaw> StepView<'_, M> {
+    /// Simulated time after the step (s).
+    pub fn time(&self) -> f64 {
+        self.world.time
+    }
+    pub fn steps(&self) -> u64 {
+        self.world.steps
+    }
+    /// Every particle that passed the sink so far.
+    pub fn exits(&self) -> &[Exit] {
+        &self.world.exits
+    }
+    /// Particles not yet discharged.
+    pub fn remaining(&self) -> usize {
+        self.world.remaining()
+    }
+    /// Spheres in the arrays (discharged ones leave them at a list rebuild).
+    pub fn particles(&self) -> usize {
+        self.world.particles.len()
+    }
+}
+
 /// Energy bookkeeping (J).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Energies {
@@ -116,10 +144,11 @@ fn watch_sink(pos: &[DVec3], z: f64, watch: &mut Vec<u32>) {
     watch.extend(below.map(|(i, _)| i as u32));
 }
 
-/// Half kick and drift of spheres `lo..lo + vel.len()`; true if one moved more than
+/// `KICKS` half kicks (two: the previous step's second and this step's first, with the same
+/// force) and the drift of spheres `lo..lo + vel.len()`; true if one moved more than
 /// sqrt(lim2) from its position at the last list build.
 #[allow(clippy::too_many_arguments)]
-fn kick_drift_range(
+fn kick_drift_range<const KICKS: usize>(
     k: &KickInput<'_>,
     lo: usize,
     vel: &mut [DVec3],
@@ -143,9 +172,9 @@ fn kick_drift_range(
         // SAFETY: `vector` and `avx2` are set only after the CPU check; every slice is n long
         (done, moved) = unsafe {
             if k.vector {
-                avx512::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+                avx512::kick_drift::<KICKS>(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
             } else {
-                avx2::kick_drift(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
+                avx2::kick_drift::<KICKS>(f, t, im, ii, vel, omega, pos, built, h, dt, lim2)
             }
         };
     }
@@ -155,8 +184,10 @@ fn kick_drift_range(
         .zip(&mut pos[done..]);
     for (a, ((v, w), x)) in rest.enumerate() {
         let i = lo + done + a;
-        *v += k.force[i] * (h * k.inv_mass[i]);
-        *w += k.torque[i] * (h * k.inv_inertia[i]);
+        for _ in 0..KICKS {
+            *v += k.force[i] * (h * k.inv_mass[i]);
+            *w += k.torque[i] * (h * k.inv_inertia[i]);
+        }
         *x += *v * dt;
         moved |= (*x - built[i]).length_squared() > lim2;
     }
@@ -244,7 +275,7 @@ impl<M: ContactLaw> World<M> {
 
     /// Advances one time step.
     pub fn step(&mut self) {
-        self.step_with::<true>();
+        self.advance_with::<true>(1, |_| false);
     }
 
     /// [`Self::step`] compiled without the optional effect stages (bonds, clumps): the
@@ -252,19 +283,77 @@ impl<M: ContactLaw> World<M> {
     /// without aging pays nothing for the aging code. A world that has bonds or clumps takes
     /// the full step instead.
     pub fn step_without_optional_effects(&mut self) {
+        self.advance_without_optional_effects(1, |_| false);
+    }
+
+    /// Advances up to `n` steps: it stops after the first step after which `stop` is true, and
+    /// returns the steps taken. The same bits as that many calls of [`Self::step`]: within the
+    /// stretch, a step's second half kick and the next step's first add the same force, so
+    /// they are done in one pass over the arrays, added one after the other (a world with
+    /// clumps, whose bodies are kicked between, takes them apart). `stop` sees the step's
+    /// positions, time and exits ([`StepView`]), before its second half kick.
+    pub fn advance(&mut self, n: u64, stop: impl FnMut(&StepView<'_, M>) -> bool) -> u64 {
+        self.advance_with::<true>(n, stop)
+    }
+
+    /// [`Self::advance`] without the optional effect stages, as
+    /// [`Self::step_without_optional_effects`].
+    pub fn advance_without_optional_effects(
+        &mut self,
+        n: u64,
+        stop: impl FnMut(&StepView<'_, M>) -> bool,
+    ) -> u64 {
         if self.bonds.is_some() || self.clumps.is_some() {
-            self.step_with::<true>();
+            self.advance_with::<true>(n, stop)
         } else {
-            self.step_with::<false>();
+            self.advance_with::<false>(n, stop)
         }
     }
 
-    /// The step pipeline; with `EFFECTS = false` the bond and clump stages are not compiled in.
-    fn step_with<const EFFECTS: bool>(&mut self) {
+    /// The step pipeline, `n` times or until `stop`; with `EFFECTS = false` the bond and
+    /// clump stages are not compiled in.
+    fn advance_with<const EFFECTS: bool>(
+        &mut self,
+        n: u64,
+        mut stop: impl FnMut(&StepView<'_, M>) -> bool,
+    ) -> u64 {
+        let h = 0.5 * self.dt;
+        let fuse = !(EFFECTS && self.clumps.is_some());
+        let mut done = 0;
+        let mut kick_pending = false;
+        while done < n {
+            self.step_to_forces::<EFFECTS>(kick_pending);
+            done += 1;
+            // the test sees every step, the last one too (it may count them)
+            let last = stop(&StepView { world: self }) || done == n;
+            kick_pending = fuse && !last;
+            if !kick_pending {
+                // 5. second half kick
+                self.kick(h);
+                if EFFECTS {
+                    if let Some(c) = self.clumps.as_mut() {
+                        c.kick(h, &mut self.particles); // bonds issue
+                    }
+                }
+            }
+            if last {
+                break;
+            }
+        }
+        done
+    }
+
+    /// Stages 1 to 4 of a step, up to its forces; with `kick_pending`, the previous step's
+    /// second half kick is added in the first stage's pass.
+    fn step_to_forces<const EFFECTS: bool>(&mut self, kick_pending: bool) {
         let dt = self.dt;
         let h = 0.5 * dt;
         // 1. half kick and drift; the drift also tells whether a particle left its skin
-        let mut moved = self.kick_drift(h, dt);
+        let mut moved = if kick_pending {
+            self.kick_drift::<2>(h, dt)
+        } else {
+            self.kick_drift::<1>(h, dt)
+        };
         if EFFECTS {
             if let Some(c) = self.clumps.as_mut() {
                 c.kick_drift(h, dt, &mut self.particles); // bonds issue: rigid bodies
@@ -308,13 +397,6 @@ impl<M: ContactLaw> World<M> {
         }
         // 4. forces
         self.compute_forces_with::<EFFECTS>();
-        // 5. second half kick
-        self.kick(h);
-        if EFFECTS {
-            if let Some(c) = self.clumps.as_mut() {
-                c.kick(h, &mut self.particles); // bonds issue
-            }
-        }
         self.time = t_new;
         self.steps += 1;
     }
@@ -344,14 +426,17 @@ impl<M: ContactLaw> World<M> {
     }
 
     /// First half kick and drift of every sphere (velocity Verlet, as LIGGGHTS
-    /// `fix nve/sphere`): v += F/m dt/2, omega += T/I dt/2, x += v dt. Returns true when a
-    /// sphere has moved more than skin/2 since the last list build.
-    fn kick_drift(&mut self, h: f64, dt: f64) -> bool {
+    /// `fix nve/sphere`): v += F/m dt/2, omega += T/I dt/2, x += v dt; `KICKS = 2` adds the
+    /// previous step's second half kick first (the same F and T). Returns true when a sphere
+    /// has moved more than skin/2 since the last list build.
+    fn kick_drift<const KICKS: usize>(&mut self, h: f64, dt: f64) -> bool {
         let p = &mut self.particles;
         let (built, lim2) = self.nlist.build_positions();
-        if built.len() != p.pos.len() {
-            return true;
-        }
+        assert_eq!(
+            built.len(),
+            p.pos.len(),
+            "the list is built for every sphere (World::new and every rebuild)"
+        );
         let k = KickInput {
             force: &p.force,
             torque: &p.torque,
@@ -361,7 +446,7 @@ impl<M: ContactLaw> World<M> {
             avx2: self.kernel == PairKernel::Avx2,
         };
         match self.team.as_ref() {
-            None => kick_drift_range(
+            None => kick_drift_range::<KICKS>(
                 &k,
                 0,
                 &mut p.vel,
@@ -380,8 +465,8 @@ impl<M: ContactLaw> World<M> {
                 let (mut a, mut b) = (false, false);
                 let k = &k;
                 team.join(
-                    || a = kick_drift_range(k, 0, va, wa, xa, built, h, dt, lim2),
-                    || b = kick_drift_range(k, m, vb, wb, xb, built, h, dt, lim2),
+                    || a = kick_drift_range::<KICKS>(k, 0, va, wa, xa, built, h, dt, lim2),
+                    || b = kick_drift_range::<KICKS>(k, m, vb, wb, xb, built, h, dt, lim2),
                 );
                 a || b
             }
