@@ -13,7 +13,7 @@
 use super::run_cmd::setup_of;
 use super::DEFAULT_SCENE;
 use crate::analysis::stats::{mean_ci, MeanCi};
-use crate::engine::{KernelChoice, PairKernel, World};
+use crate::engine::{KernelChoice, PairKernel, StepView, World};
 use crate::engine::{Sphere, Watchdog};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
@@ -303,8 +303,9 @@ impl<'a> WithLaw for NativeJob<'a> {
             let mut w = build_world(self.setup, law, &start)?;
             w.set_threads(1).map_err(|e| Error::Other(e.to_string()))?;
             let mut dog = Watchdog::new(&self.setup.scene.watchdog, &w);
-            for _ in 0..(self.settle / w.dt) as u64 {
-                w.step();
+            let mut left = (self.settle / w.dt) as u64;
+            while left > 0 {
+                left -= w.advance(dog.steps_until_due(&w).min(left), |_| false);
                 dog.check(&w)?;
             }
             w.spheres()
@@ -341,10 +342,10 @@ impl<'a> WithLaw for NativeJob<'a> {
             let t0 = thread_cpu_time();
             let wall0 = Instant::now();
             let mut ps = 0.0;
-            for _ in 0..self.steps {
-                w.step();
-                ps += w.particles.len() as f64;
-            }
+            w.advance(self.steps, |v| {
+                ps += v.particles() as f64;
+                false
+            });
             let wall = wall0.elapsed().as_secs_f64().max(1e-9);
             let cpu = (thread_cpu_time() - t0).max(1e-9);
             if open {
@@ -550,13 +551,14 @@ fn timed_chunk<M: ContactLaw>(
     secs: &mut f64,
 ) {
     let t0 = clock.now();
-    for _ in 0..k {
-        if strip {
-            w.step_without_optional_effects();
-        } else {
-            w.step();
-        }
-        *ps += w.particles.len() as f64;
+    let count = |v: &StepView<'_, M>| {
+        *ps += v.particles() as f64;
+        false
+    };
+    if strip {
+        w.advance_without_optional_effects(k, count);
+    } else {
+        w.advance(k, count);
     }
     *secs += clock.now() - t0;
 }

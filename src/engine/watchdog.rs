@@ -69,6 +69,12 @@ impl Watchdog {
         self.check_now(world)
     }
 
+    /// Steps from `world`'s to the next due check (at least one): a stretch of
+    /// [`World::advance`] that long, checked at its end, is checked as often as single steps.
+    pub fn steps_until_due<M: ContactLaw>(&self, world: &World<M>) -> u64 {
+        self.next_check.saturating_sub(world.steps).max(1)
+    }
+
     pub fn check_now<M: ContactLaw>(&mut self, world: &World<M>) -> Result<(), WatchdogError> {
         let fail = |this: &Self, message: String| WatchdogError {
             time: world.time,

@@ -174,19 +174,31 @@ pub fn settle<M: ContactLaw>(
     let t0 = world.time;
     let mut particle_steps = 0.0;
     let mut next_vtk = t0;
-    for s in 0..steps {
-        world.step();
-        particle_steps += world.particles.len() as f64;
+    // stretches of steps up to the watchdog's next check (VTK frames read the velocities
+    // after every step: then single steps)
+    let single = opts.vtk_every.is_some() && vtk.is_some();
+    let mut s = 0;
+    while s < steps {
+        let n = if single {
+            1
+        } else {
+            dog.steps_until_due(world).min(steps - s)
+        };
+        world.advance(n, |v| {
+            particle_steps += v.particles() as f64;
+            if s.is_multiple_of(500) {
+                let el = start.elapsed().as_secs_f64().max(1e-9);
+                progress.update(v.time() - t0, s as f64 / el, None);
+            }
+            s += 1;
+            false
+        });
         dog.check(world)?;
         if let (Some(every), Some(v)) = (opts.vtk_every, vtk.as_mut()) {
             if world.time >= next_vtk {
                 v.write_frame(world.time, &world.spheres())?;
                 next_vtk += every;
             }
-        }
-        if s.is_multiple_of(500) {
-            let el = start.elapsed().as_secs_f64().max(1e-9);
-            progress.update(world.time - t0, s as f64 / el, None);
         }
     }
     progress.finish();
@@ -231,37 +243,52 @@ pub fn discharge<M: ContactLaw>(
     let mut last_exit_time = t0;
     let mut seen = exits_before;
     let mut next_vtk = t0;
+    // stretches of steps up to the watchdog's next check (the re-formation stage and VTK
+    // frames read the velocities after every step: then single steps); the stop tests run
+    // after every step
+    let single = reformer.is_some() || (opts.vtk_every.is_some() && vtk.is_some());
     let outcome = loop {
-        world.step();
+        let n = if single {
+            1
+        } else {
+            dog.steps_until_due(world)
+        };
+        let mut outcome = None;
+        world.advance(n, |v| {
+            particle_steps += v.particles() as f64;
+            if v.exits().len() > seen {
+                seen = v.exits().len();
+                last_exit_time = v.time();
+            }
+            let t = v.time() - t0;
+            if v.steps().is_multiple_of(500) {
+                let el = start.elapsed().as_secs_f64().max(1e-9);
+                let passed = (seen - exits_before) as f64 / count.max(1) as f64;
+                progress.update(t, (v.steps() - steps0) as f64 / el, Some(passed));
+            }
+            outcome = if ts.stop_when_empty && v.remaining() == 0 {
+                Some(Outcome::Empty)
+            } else if v.time() - last_exit_time > ts.stall_time {
+                Some(Outcome::Blocked)
+            } else if t >= ts.discharge {
+                Some(Outcome::TimeLimit)
+            } else {
+                None
+            };
+            outcome.is_some()
+        });
         if let Some(r) = reformer.as_mut() {
             r.after_step(world);
         }
-        particle_steps += world.particles.len() as f64;
         dog.check(world)?;
-        if world.exits.len() > seen {
-            seen = world.exits.len();
-            last_exit_time = world.time;
-        }
         if let (Some(every), Some(v)) = (opts.vtk_every, vtk.as_mut()) {
             if world.time >= next_vtk {
                 v.write_frame(world.time, &world.spheres())?;
                 next_vtk += every;
             }
         }
-        let t = world.time - t0;
-        if world.steps.is_multiple_of(500) {
-            let el = start.elapsed().as_secs_f64().max(1e-9);
-            let passed = (seen - exits_before) as f64 / count.max(1) as f64;
-            progress.update(t, (world.steps - steps0) as f64 / el, Some(passed));
-        }
-        if ts.stop_when_empty && world.remaining() == 0 {
-            break Outcome::Empty;
-        }
-        if world.time - last_exit_time > ts.stall_time {
-            break Outcome::Blocked;
-        }
-        if t >= ts.discharge {
-            break Outcome::TimeLimit;
+        if let Some(o) = outcome {
+            break o;
         }
     };
     progress.finish();
