@@ -80,7 +80,8 @@ pub unsafe fn kick(
 }
 
 /// `KICKS` half kicks and the drift of the spheres `0..4 k` of `0..vel.len()` ([`kick`]
-/// `KICKS` times, then `x += v dt`, as [`super::avx512_kick::kick_drift`]). Returns 4 k, and true if one of them is farther than sqrt(lim2) from `built`.
+/// `KICKS` times, then `x += v dt`, as [`super::avx512_kick::kick_drift`]). Returns 4 k, and
+/// true if one of them is farther than sqrt(lim2) from `built`.
 ///
 /// # Safety
 /// As [`kick`]; `pos` and `built` at least `vel.len()` long too.
