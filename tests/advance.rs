@@ -130,3 +130,60 @@ fn stretches_with_clumps_give_the_single_steps_bits() {
         assert_eq!(x.body.omega(), y.body.omega());
     }
 }
+
+/// `remaining()` is a count kept at the sink: after every step it must be the spheres the
+/// world started with less those that left, single spheres and clump members alike.
+fn remaining_follows_the_exits(
+    mut world: World<Frictional>,
+    steps: u64,
+    what: &str,
+) -> World<Frictional> {
+    let start = world.remaining();
+    assert_eq!(
+        start,
+        world.particles.len(),
+        "{what}: all alive at the start"
+    );
+    let mut checked = 0;
+    world.advance(steps, |v| {
+        checked += 1;
+        assert_eq!(
+            v.remaining(),
+            start - v.exits().len(),
+            "{what}: step {}",
+            v.steps()
+        );
+        false
+    });
+    assert_eq!(checked, steps);
+    assert!(
+        world.exits.len() > 20,
+        "{what}: the discharge is under way: {} exits",
+        world.exits.len()
+    );
+    assert_eq!(
+        world.remaining(),
+        start - world.exits.len(),
+        "{what}: at the end"
+    );
+    world
+}
+
+#[test]
+fn remaining_follows_the_exits_of_spheres_and_clumps() {
+    let (spheres_world, _) = gate_small_pair(1);
+    let _ = remaining_follows_the_exits(spheres_world, 4000, "spheres");
+    let loaded = load_scene(Path::new("reference_inputs/vfunnel_clumps.toml")).unwrap();
+    let setup = Setup::new(&loaded).unwrap();
+    let (spheres, groups) = insertion_bodies(&setup);
+    let mut clumps_world = build_world_with(&setup, FRICTIONAL, &spheres, &groups).unwrap();
+    clumps_world.open_gate();
+    let clumps_at_start = clumps_world.clumps.as_ref().unwrap().clumps.len();
+    let after = remaining_follows_the_exits(clumps_world, 20_000, "clumps");
+    let clumps_left = after.clumps.as_ref().unwrap().clumps.iter();
+    let clumps_left = clumps_left.filter(|c| c.alive).count();
+    assert!(
+        clumps_left < clumps_at_start,
+        "some clumps left through the sink: {clumps_left} of {clumps_at_start} still in"
+    );
+}

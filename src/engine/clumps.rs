@@ -173,7 +173,7 @@ impl ClumpSet {
     }
 
     /// Stage 2: clumps whose centre of mass is below `sink_z` are discharged (all members).
-    /// Returns true if any was.
+    /// Returns the number of members discharged.
     pub(crate) fn sink(
         &mut self,
         sink_z: f64,
@@ -182,12 +182,12 @@ impl ClumpSet {
         alive: &mut [bool],
         exits: &mut Vec<Exit>,
         removed_energy: &mut f64,
-    ) -> bool {
-        let mut any = false;
+    ) -> usize {
+        let mut members_gone = 0;
         for c in &mut self.clumps {
             if c.alive && c.body.pos.z < sink_z {
                 c.alive = false;
-                any = true;
+                members_gone += c.members.len();
                 for m in &c.members {
                     alive[m.index as usize] = false;
                     exits.push(Exit {
@@ -199,7 +199,7 @@ impl ClumpSet {
                 *removed_energy += c.body.kinetic_energy() - c.body.mass * g.dot(c.body.pos);
             }
         }
-        any
+        members_gone
     }
 
     /// Carries the member indices through a rebuild (`order`: new index -> old index) and

@@ -101,6 +101,8 @@ pub struct World<M: ContactLaw> {
     /// Energy (kinetic + potential) carried away by discharged particles (J).
     pub removed_energy: f64,
     pub(crate) alive: Vec<bool>, // bonds issue: pub(crate) for engine::clumps
+    /// Entries of `alive` that are true, kept at the sink so that a stop test per step is O(1)
+    alive_count: usize,
     dead_waiting: u64,
     /// The particles within a skin above the sink at the last list build, and the `sink_z`
     /// they were found for: until a rebuild is due no other particle can be below the sink
@@ -252,6 +254,7 @@ impl<M: ContactLaw> World<M> {
             exits: Vec::new(),
             removed_energy: 0.0,
             alive: vec![true; n],
+            alive_count: n,
             dead_waiting: 0,
             sink_watch: Vec::new(),
             sink_watch_z: f64::NAN,
@@ -377,7 +380,7 @@ impl<M: ContactLaw> World<M> {
         self.sink_watch = watch;
         if EFFECTS {
             if let Some(c) = self.clumps.as_mut() {
-                any_dead |= c.sink(
+                let members_gone = c.sink(
                     self.sink_z,
                     t_new,
                     self.gravity,
@@ -385,6 +388,8 @@ impl<M: ContactLaw> World<M> {
                     &mut self.exits,
                     &mut self.removed_energy,
                 );
+                self.alive_count -= members_gone;
+                any_dead |= members_gone > 0;
             }
         }
         if any_dead || self.dead_waiting > 0 {
@@ -413,6 +418,7 @@ impl<M: ContactLaw> World<M> {
             return false;
         }
         self.alive[i] = false;
+        self.alive_count -= 1;
         let p = &self.particles;
         self.exits.push(Exit {
             id: p.id[i],
@@ -576,6 +582,7 @@ impl<M: ContactLaw> World<M> {
         }
         self.alive.clear();
         self.alive.resize(self.particles.len(), true);
+        self.alive_count = self.particles.len();
         self.dead_waiting = 0;
         if self.team.is_some() {
             // contacts_prefix is up to date (counted beside the wall query above)
@@ -914,6 +921,7 @@ impl<M: ContactLaw> World<M> {
 
     /// Number of particles not yet discharged.
     pub fn remaining(&self) -> usize {
-        self.alive.iter().filter(|a| **a).count()
+        debug_assert_eq!(self.alive_count, self.alive.iter().filter(|a| **a).count());
+        self.alive_count
     }
 }
