@@ -5,11 +5,13 @@
 //! ([`super::face_slots`]) instead of the per-step contact list.
 
 use super::face_slots::{FaceSlots, SlotsPart};
+use super::team::Team;
 use crate::geometry::closest::{closest_point_on_triangle, Feature};
 use crate::geometry::contact::{face_depth, sphere_mesh_contacts_in_faces, FacePlane, WallHit};
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::tri_grid::{TriRef, TriangleGrid};
 use glam::DVec3;
+use std::time::Instant;
 
 /// An infinite plane through `point`; particles are on the side `normal` points to.
 #[derive(Debug, Clone, Copy)]
@@ -92,6 +94,12 @@ pub struct WallSet<H: Copy + Default> {
     contacts_split: usize,
     hits_b: Vec<WallHit>,
     query: Vec<TriRef>,
+    /// the worker's rows and query scratch in a rebuild on two threads
+    rows_b: OldRows,
+    query_b: Vec<TriRef>,
+    /// the fraction of the particles whose rows this thread builds in a rebuild on two threads
+    /// (the worker builds the rest, then runs the caller's other work: see `rebuild_on`)
+    first_share: f64,
     new_of_old: Vec<u32>,
 }
 
@@ -145,8 +153,9 @@ fn carried_face(
     }
 }
 
-/// The candidate rows of the last rebuild (see [`WallSet::rebuild`]), indexed by the particle
-/// indices before the re-ordering.
+/// Candidate rows in buffers of their own: those of the last rebuild (see
+/// [`WallSet::rebuild`]), indexed by the particle indices before the re-ordering, or the
+/// worker's range of a rebuild on two threads.
 #[derive(Debug, Default)]
 struct OldRows {
     row: Vec<u32>,
@@ -155,6 +164,121 @@ struct OldRows {
     key: Vec<u32>,
     depth: Vec<f64>,
     built_at: Vec<DVec3>,
+}
+
+/// Candidate rows being written, for a range of particles: per particle its candidates' end
+/// offset in `row` (a range's own rows start at its first candidate, offset 0), and per
+/// candidate its triangle, face plane, history key and face depth; per particle `built_at`.
+struct Rows<'a> {
+    row: &'a mut Vec<u32>,
+    cand: &'a mut Vec<TriRef>,
+    in_face: &'a mut Vec<Option<FacePlane>>,
+    key: &'a mut Vec<u32>,
+    depth: &'a mut Vec<f64>,
+    built_at: &'a mut Vec<DVec3>,
+}
+
+impl Rows<'_> {
+    fn clear(&mut self) {
+        self.row.clear();
+        self.cand.clear();
+        self.in_face.clear();
+        self.key.clear();
+        self.depth.clear();
+        self.built_at.clear();
+    }
+
+    /// Appends the rows of the next range (built with their own offsets from 0).
+    fn append(&mut self, next: &Rows<'_>) {
+        let base = self.cand.len() as u32;
+        self.row.extend(next.row.iter().map(|r| r + base));
+        self.cand.extend_from_slice(next.cand);
+        self.in_face.extend_from_slice(next.in_face);
+        self.key.extend_from_slice(next.key);
+        self.depth.extend_from_slice(next.depth);
+        self.built_at.extend_from_slice(next.built_at);
+    }
+}
+
+/// What a rebuild builds the candidate rows from (read by both threads).
+struct RowSource<'a> {
+    meshes: &'a [TriMesh],
+    group_offset: &'a [u32],
+    old: &'a OldRows,
+    /// the old rows may be carried (no gate opened, same particles before the re-ordering)
+    reuse: bool,
+    pos: &'a [DVec3],
+    radius: &'a [f64],
+    refs: &'a [DVec3],
+    order: &'a [u32],
+    n_old: usize,
+    skin: f64,
+    slack: f64,
+}
+
+impl RowSource<'_> {
+    /// Pushes the rows of the particles `range` to `out` (see [`WallSet::rebuild`]): carried
+    /// over where they still serve, else from `query(centre, radius + skin, triangles)`, the
+    /// grid's candidates. Returns how many were carried.
+    fn fill(
+        &self,
+        range: std::ops::Range<usize>,
+        out: &mut Rows<'_>,
+        found: &mut Vec<TriRef>,
+        mut query: impl FnMut(DVec3, f64, &mut Vec<TriRef>),
+    ) -> usize {
+        let (old, skin, meshes) = (self.old, self.skin, self.meshes);
+        let mut carried = 0;
+        for i in range {
+            let (p, r) = (&self.pos[i], self.radius[i]);
+            let o = self.order[i] as usize;
+            if self.reuse && o < self.n_old && carry_row(old.built_at[o], self.refs[i], 0.5 * skin)
+            {
+                let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
+                out.cand.extend_from_slice(&old.cand[s..e]);
+                out.key.extend_from_slice(&old.key[s..e]);
+                out.depth.extend_from_slice(&old.depth[s..e]);
+                // the face regions from the centre now, as a fresh row has them: which
+                // contacts take the plane's formula must not depend on the row's age
+                let moved = p.distance(old.built_at[o]);
+                for (t, &depth) in old.cand[s..e].iter().zip(&old.depth[s..e]) {
+                    let m = &meshes[t.mesh as usize];
+                    let face = carried_face(m, t.tri as usize, *p, depth, moved, skin, self.slack);
+                    out.in_face.push(face);
+                }
+                out.built_at.push(old.built_at[o]);
+                out.row.push(out.cand.len() as u32);
+                carried += 1;
+                continue;
+            }
+            out.built_at.push(*p);
+            let reach = r + skin;
+            query(*p, reach, found);
+            // keep the triangles within reach (the grid gives every triangle of the cells
+            // the sphere's box touches, some of them out of reach) and mark those whose
+            // face region holds the centre's projection more than a skin deep: their
+            // contact is a plane contact while the row serves (see above)
+            for t in found.iter() {
+                let m = &meshes[t.mesh as usize];
+                let tri = t.tri as usize;
+                let [a, b, c] = m.triangle(tri);
+                let (q, feature) = closest_point_on_triangle(*p, a, b, c);
+                if p.distance_squared(q) < reach * reach {
+                    out.cand.push(*t);
+                    let (face, depth) = match feature {
+                        Feature::Face => deep_face(m, tri, [a, b, c], *p, skin),
+                        _ => (None, 0.0),
+                    };
+                    out.in_face.push(face);
+                    out.depth.push(depth);
+                    out.key
+                        .push(self.group_offset[t.mesh as usize] + m.face_group[tri]);
+                }
+            }
+            out.row.push(out.cand.len() as u32);
+        }
+        carried
+    }
 }
 
 impl<H: Copy + Default> WallSet<H> {
@@ -214,6 +338,9 @@ impl<H: Copy + Default> WallSet<H> {
             contacts_split: usize::MAX,
             hits_b: Vec::new(),
             query: Vec::new(),
+            rows_b: OldRows::default(),
+            query_b: Vec::new(),
+            first_share: 0.5,
             new_of_old: Vec::new(),
         })
     }
@@ -273,6 +400,27 @@ impl<H: Copy + Default> WallSet<H> {
         order: &[u32],
         n_old: usize,
     ) {
+        self.rebuild_on(None, pos, radius, refs, skin, order, n_old, || {});
+    }
+
+    /// [`Self::rebuild`] with a `team`: the rows of the last particles are built on the worker,
+    /// which runs `beside` after them; the same rows, so the same bits. Where the particles
+    /// are split follows the clock (the side that finished first takes more particles at the
+    /// next rebuild), which changes the work of each thread, not the rows. On one thread, or
+    /// where a sphere's radius + skin exceeds the grid's margin (its query stamps the grid's
+    /// triangles, which one thread owns), all on this thread, then `beside`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn rebuild_on(
+        &mut self,
+        team: Option<&Team>,
+        pos: &[DVec3],
+        radius: &[f64],
+        refs: &[DVec3],
+        skin: f64,
+        order: &[u32],
+        n_old: usize,
+        beside: impl FnOnce() + Send,
+    ) {
         let old = &mut self.old;
         std::mem::swap(&mut self.cand_row, &mut old.row);
         std::mem::swap(&mut self.cand, &mut old.cand);
@@ -282,72 +430,95 @@ impl<H: Copy + Default> WallSet<H> {
         std::mem::swap(&mut self.built_at, &mut old.built_at);
         let reuse = !self.rows_stale && old.built_at.len() == n_old;
         self.rows_stale = false;
+        let mut rows = Rows {
+            row: &mut self.cand_row,
+            cand: &mut self.cand,
+            in_face: &mut self.cand_in_face,
+            key: &mut self.cand_key,
+            depth: &mut self.cand_depth,
+            built_at: &mut self.built_at,
+        };
+        rows.clear();
+        rows.row.push(0);
         self.rows_carried = 0;
-        self.cand_row.clear();
-        self.cand.clear();
-        self.cand_in_face.clear();
-        self.cand_key.clear();
-        self.cand_depth.clear();
-        self.built_at.clear();
-        self.cand_row.push(0);
-        if let Some(grid) = self.grid.as_mut() {
-            let (meshes, group_offset) = (&self.meshes, &self.group_offset);
-            let margin = grid.margin();
-            let slack = self.depth_slack;
-            for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
-                let o = order[i] as usize;
-                if reuse && o < n_old && carry_row(old.built_at[o], refs[i], 0.5 * skin) {
-                    let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
-                    self.cand.extend_from_slice(&old.cand[s..e]);
-                    self.cand_key.extend_from_slice(&old.key[s..e]);
-                    self.cand_depth.extend_from_slice(&old.depth[s..e]);
-                    // the face regions from the centre now, as a fresh row has them: which
-                    // contacts take the plane's formula must not depend on the row's age
-                    let moved = p.distance(old.built_at[o]);
-                    for (t, &depth) in old.cand[s..e].iter().zip(&old.depth[s..e]) {
-                        let m = &meshes[t.mesh as usize];
-                        let face = carried_face(m, t.tri as usize, *p, depth, moved, skin, slack);
-                        self.cand_in_face.push(face);
-                    }
-                    self.built_at.push(old.built_at[o]);
-                    self.cand_row.push(self.cand.len() as u32);
-                    self.rows_carried += 1;
-                    continue;
-                }
-                self.built_at.push(*p);
-                let reach = r + skin;
-                // the cells list every triangle within `margin` of them (TriangleGrid's
-                // guarantee with a query radius of 0): the centre's cell holds all within reach
-                if reach <= margin {
-                    grid.query_point(*p, &mut self.query);
-                } else {
-                    grid.query(*p, reach, &mut self.query);
-                }
-                // keep the triangles within reach (the grid gives every triangle of the cells
-                // the sphere's box touches, some of them out of reach) and mark those whose
-                // face region holds the centre's projection more than a skin deep: their
-                // contact is a plane contact while the row serves (see above)
-                for t in &self.query {
-                    let m = &meshes[t.mesh as usize];
-                    let tri = t.tri as usize;
-                    let [a, b, c] = m.triangle(tri);
-                    let (q, feature) = closest_point_on_triangle(*p, a, b, c);
-                    if p.distance_squared(q) < reach * reach {
-                        self.cand.push(*t);
-                        let (face, depth) = match feature {
-                            Feature::Face => deep_face(m, tri, [a, b, c], *p, skin),
-                            _ => (None, 0.0),
+        match self.grid.as_mut() {
+            Some(grid) => {
+                let margin = grid.margin();
+                let at = RowSource {
+                    meshes: &self.meshes,
+                    group_offset: &self.group_offset,
+                    old: &self.old,
+                    reuse,
+                    pos,
+                    radius,
+                    refs,
+                    order,
+                    n_old,
+                    skin,
+                    slack: self.depth_slack,
+                };
+                let fits = || radius.iter().all(|r| r + skin <= margin);
+                match team {
+                    Some(team) if fits() => {
+                        let grid = &*grid;
+                        let n = pos.len();
+                        let mid = ((n as f64 * self.first_share) as usize).min(n);
+                        let (query, query_b) = (&mut self.query, &mut self.query_b);
+                        let mut second = Rows {
+                            row: &mut self.rows_b.row,
+                            cand: &mut self.rows_b.cand,
+                            in_face: &mut self.rows_b.in_face,
+                            key: &mut self.rows_b.key,
+                            depth: &mut self.rows_b.depth,
+                            built_at: &mut self.rows_b.built_at,
                         };
-                        self.cand_in_face.push(face);
-                        self.cand_depth.push(depth);
-                        self.cand_key
-                            .push(group_offset[t.mesh as usize] + m.face_group[tri]);
+                        second.clear();
+                        let point = |p, _, out: &mut Vec<TriRef>| grid.query_point(p, out);
+                        let (mut first_carried, mut first_secs) = (0, 0.0);
+                        let (mut second_carried, mut second_secs) = (0, 0.0);
+                        team.join(
+                            || {
+                                let t0 = Instant::now();
+                                first_carried = at.fill(0..mid, &mut rows, query, point);
+                                first_secs = t0.elapsed().as_secs_f64();
+                            },
+                            || {
+                                let t0 = Instant::now();
+                                second_carried = at.fill(mid..n, &mut second, query_b, point);
+                                beside();
+                                second_secs = t0.elapsed().as_secs_f64();
+                            },
+                        );
+                        rows.append(&second);
+                        self.rows_carried = first_carried + second_carried;
+                        // the rows do not depend on where the particles are split, so the split
+                        // may follow the clock: towards the side that finished first
+                        let lag = (second_secs - first_secs) / (first_secs + second_secs);
+                        if lag.is_finite() {
+                            self.first_share = (self.first_share + 0.1 * lag).clamp(0.1, 0.9);
+                        }
+                    }
+                    _ => {
+                        // the centre's cell lists every triangle within `margin` of it
+                        // (TriangleGrid's guarantee with a query radius of 0): it holds all
+                        // within reach; a larger sphere queries its whole box
+                        let query = |p, reach, out: &mut Vec<TriRef>| {
+                            if reach <= margin {
+                                grid.query_point(p, out)
+                            } else {
+                                grid.query(p, reach, out)
+                            }
+                        };
+                        self.rows_carried =
+                            at.fill(0..pos.len(), &mut rows, &mut self.query, query);
+                        beside();
                     }
                 }
-                self.cand_row.push(self.cand.len() as u32);
             }
-        } else {
-            self.cand_row.resize(pos.len() + 1, 0);
+            None => {
+                self.cand_row.resize(pos.len() + 1, 0);
+                beside();
+            }
         }
         self.with_cand.clear();
         let rows = self.cand_row.windows(2).enumerate();
@@ -808,6 +979,69 @@ mod tests {
             });
         }
         got
+    }
+
+    /// Everything a rebuild leaves for the passes: rows, candidates with their face planes,
+    /// keys, depths (bits), where the rows were built, and the count carried over.
+    #[allow(clippy::type_complexity)]
+    fn rows_of(
+        w: &WallSet<()>,
+    ) -> (
+        Vec<u32>,
+        Vec<TriRef>,
+        Vec<Option<FacePlane>>,
+        Vec<u32>,
+        Vec<u64>,
+        Vec<DVec3>,
+        usize,
+    ) {
+        (
+            w.cand_row.clone(),
+            w.cand.clone(),
+            w.cand_in_face.clone(),
+            w.cand_key.clone(),
+            w.cand_depth.iter().map(|d| d.to_bits()).collect(),
+            w.built_at.clone(),
+            w.rows_carried,
+        )
+    }
+
+    /// On two threads a rebuild gives the rows of one thread wherever the particles are split
+    /// between the two, fresh and carried rows alike, and runs the work beside it once.
+    #[test]
+    fn a_rebuild_on_two_threads_gives_the_rows_of_one() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let pos = near_the_walls(&f, 1500, &mut rng);
+        let n = pos.len();
+        let identity: Vec<u32> = (0..n as u32).collect();
+        // the second rebuild carries the even spheres' rows, through a re-ordering that drops
+        // a particle
+        let moved = step_apart(&pos, &meshes, &mut rng, |_| 0.6 * SKIN);
+        let order: Vec<u32> = (0..n as u32 - 1).rev().collect();
+        let now: Vec<DVec3> = order.iter().map(|&o| moved[o as usize]).collect();
+        let (r0, r1) = (vec![R; n], vec![R; now.len()]);
+        let mut one = funnel_walls(&meshes);
+        one.rebuild(&pos, &r0, &pos, SKIN, &identity, n);
+        let first = rows_of(&one);
+        one.rebuild(&now, &r1, &now, SKIN, &order, n);
+        let second = rows_of(&one);
+        assert!(second.6 > 0 && second.6 < now.len(), "some rows carried");
+        let team = Team::new().unwrap();
+        for share in [0.1, 0.5, 0.9, 1.0] {
+            let mut two = funnel_walls(&meshes);
+            let mut runs = 0;
+            two.first_share = share;
+            two.rebuild_on(Some(&team), &pos, &r0, &pos, SKIN, &identity, n, || {
+                runs += 1
+            });
+            assert_eq!(rows_of(&two), first, "share {share}, fresh rows");
+            two.first_share = share;
+            two.rebuild_on(Some(&team), &now, &r1, &now, SKIN, &order, n, || runs += 1);
+            assert_eq!(rows_of(&two), second, "share {share}, carried rows");
+            assert_eq!(runs, 2);
+        }
     }
 
     /// A row carried over at a rebuild (its sphere moved less than skin/2 since the row was

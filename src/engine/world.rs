@@ -550,7 +550,8 @@ impl<M: ContactLaw> World<M> {
         // new index -> old index of the re-ordered particles
         let order = &self.nlist.order[..];
         // the wall candidate query, and the touching-pair count of the split's cost model and
-        // the sink's watch list, are independent: on two threads they run side by side
+        // the sink's watch list, are independent: on two threads the worker builds the second
+        // half of the wall rows, then the count and the watch list
         let walls = &mut self.walls;
         let p = &self.particles;
         let refs = self.nlist.build_positions().0;
@@ -563,13 +564,11 @@ impl<M: ContactLaw> World<M> {
             }
             Some(team) => {
                 let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
-                team.join(
-                    || walls.rebuild(&p.pos, &p.radius, refs, skin, order, n_old),
-                    || {
-                        touching_prefix(&p.pos, &p.radius, &nl.row, &nl.nbr, prefix);
-                        watch_sink(&p.pos, sink_z + skin, watch);
-                    },
-                );
+                let (pos, radius) = (&p.pos, &p.radius);
+                walls.rebuild_on(Some(team), pos, radius, refs, skin, order, n_old, || {
+                    touching_prefix(pos, radius, &nl.row, &nl.nbr, prefix);
+                    watch_sink(pos, sink_z + skin, watch);
+                });
             }
         }
         if EFFECTS {
