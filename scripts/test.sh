@@ -27,14 +27,15 @@ args() { for t in "$@"; do printf -- '--test %s ' "$t"; done; }
 logs=$(mktemp -d)
 # shellcheck disable=SC2046
 ( cargo test --release --no-fail-fast --lib --bins --examples $(args "${lane_a[@]}") \
-    && cargo test --release --doc ) > "$logs/a.log" 2>&1 &
+    && cargo test --release --doc \
+    && RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps ) > "$logs/a.log" 2>&1 &
 pid_a=$!
 # shellcheck disable=SC2046
 cargo test --release --no-fail-fast $(args "${lane_b[@]}") > "$logs/b.log" 2>&1 &
 pid_b=$!
 rc_a=0; wait "$pid_a" || rc_a=$?
 rc_b=0; wait "$pid_b" || rc_b=$?
-echo "===== lane A: ${lane_a[*]} (and unit, example and doc tests): exit $rc_a"
+echo "===== lane A: ${lane_a[*]} (and unit, example and doc tests, the docs built with warnings as errors): exit $rc_a"
 cat "$logs/a.log"
 echo "===== lane B: ${lane_b[*]}: exit $rc_b"
 cat "$logs/b.log"

@@ -1,6 +1,6 @@
 //! A clump: a rigid body made of member spheres (Favier et al. 1999, Eng. Comput. 16:467, the
 //! multi-sphere method). Its mass, centre of mass and principal inertia come from
-//! [`super::mass_properties`]; its motion is velocity Verlet for the centre of mass and the
+//! [`super::mass_properties()`]; its motion is velocity Verlet for the centre of mass and the
 //! splitting of [`super::rotation`] for the orientation:
 //! ```text
 //!   V <- V + F/M dt/2,   L <- L + T dt/2              (half kick, world frame)

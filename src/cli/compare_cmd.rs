@@ -22,7 +22,7 @@ pub struct CompareArgs {
     /// Number of replicate fills (seeds 1..K, offset by the scene's seed - 1)
     #[arg(long, default_value_t = 5)]
     pub seeds: u64,
-    /// Report directory (default reports/<scene name>)
+    /// Report directory (default reports/SCENE_NAME)
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Each engine fills itself (adds fill-procedure differences); default: paired packings
@@ -31,7 +31,7 @@ pub struct CompareArgs {
     /// Equivalence margin as a fraction of t95 (default: the scene's comparison.margin_fraction)
     #[arg(long)]
     pub margin: Option<f64>,
-    /// Where runs are cached (default runs/cache/<scene name>); finished runs are reused
+    /// Where runs are cached (default runs/cache/SCENE_NAME); finished runs are reused
     #[arg(long)]
     pub cache: Option<PathBuf>,
     /// Runs at once (0 counts as 1). Default 1: the report's costs are those of runs alone;

@@ -1,7 +1,7 @@
 //! `freshdem nightly`: every reference scene through native and both peers, a dated report
 //! per scene, the key metrics appended to a history CSV, and an index page with trend plots.
 //!
-//! Resumable: runs are cached under OUT/cache/<scene>/ keyed by scene hash, engine, seed,
+//! Resumable: runs are cached under `OUT/cache/<scene>/` keyed by scene hash, engine, seed,
 //! version and build, and written atomically; a killed nightly restarted skips what finished.
 //! History rows of a (date, scene) are appended once: a restarted night does not duplicate
 //! them.

@@ -6,7 +6,7 @@
 //! skin), so it is rebuilt only then (LIGGGHTS `neighbor ... bin` with `neigh_modify delay 0`).
 //! At a rebuild the particles are first sorted by cell, which keeps neighbours close in memory.
 //! Most rebuilds of a discharge scan again only the pairs of the spheres that moved
-//! ([`super::partial_rebuild`]): "when it was built" is then per sphere, each sphere's
+//! (`engine::partial_rebuild`): "when it was built" is then per sphere, each sphere's
 //! reference position, and a rebuild is due when one sphere moved skin/2 from its own.
 
 use super::kernel::PairKernel;
@@ -206,7 +206,7 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     /// (contiguous loads instead of strided gathers); at a partial rebuild the references' in
     /// the order of its grid. Read only during a rebuild.
     pub(super) soa: [Vec<f64>; 3],
-    /// Rebuild in part where allowed ([`super::partial_rebuild`]); false: every rebuild full.
+    /// Rebuild in part where allowed (`engine::partial_rebuild`); false: every rebuild full.
     pub partial_rebuilds: bool,
     pub(super) partial: PartialScratch,
 }
@@ -241,7 +241,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         (&self.pos_at_build, 0.25 * self.skin * self.skin)
     }
 
-    /// Partial rebuilds so far ([`super::partial_rebuild`]).
+    /// Partial rebuilds so far (`engine::partial_rebuild`).
     pub fn partial_rebuild_count(&self) -> u64 {
         self.partial.count
     }

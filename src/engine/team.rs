@@ -4,7 +4,7 @@
 //! Why not rayon or a thread per step: a step of the default funnel takes a few hundred
 //! microseconds, and waking a sleeping worker costs about 20 us in this virtual machine (the
 //! performance issue measured it), so the worker spins while a run is going on and parks only
-//! after [`SPIN_BEFORE_PARK`] without work (between phases, while output is written).
+//! after `SPIN_BEFORE_PARK` without work (between phases, while output is written).
 //!
 //! [`Team::join`] is a fork–join of two closures: the worker runs the second, the caller the
 //! first, and `join` returns when both are done. The closures may borrow from the caller's
