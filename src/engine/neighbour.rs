@@ -8,6 +8,17 @@
 //! Most rebuilds of a discharge scan again only the pairs of the spheres that moved
 //! (`engine::partial_rebuild`): "when it was built" is then per sphere, each sphere's
 //! reference position, and a rebuild is due when one sphere moved skin/2 from its own.
+//!
+//! Per-sphere allowances (performance issue: in a discharge most rebuilds were set off by the
+//! spheres in free fall below the outlet). Sphere i may move a_i from its reference before a
+//! rebuild is due, a_i = |v_i| t_a set from its speed when its pairs are scanned, at least
+//! skin/2 and at most [`MAX_ALLOWANCE`] skin/2 (t_a = [`ALLOWANCE_STEPS`] time steps: a sphere
+//! that keeps its speed uses its allowance up in about that many steps). The list holds every
+//! pair with |x_ref,i − x_ref,j| < r_i + r_j + a_i + a_j, so a pair not listed is apart while
+//! both are within their allowances: |x_i − x_j| ≥ |x_ref,i − x_ref,j| − a_i − a_j ≥ r_i + r_j.
+//! The scans test it as (r_i + a_i − skin/2) + (r_j + a_j − skin/2) + skin, the spheres'
+//! *scan radii* in place of their radii; with every a_i = skin/2 that is the test above, bit
+//! for bit. Filtered lists (clumps, pair-excluding bonds) keep every a_i = skin/2.
 
 use super::kernel::PairKernel;
 use super::partial_rebuild::PartialScratch;
@@ -176,6 +187,40 @@ impl<A: PairFilter, B: PairFilter> PairFilter for BothFilters<'_, A, B> {
     }
 }
 
+/// The largest per-sphere allowance, in units of skin/2 (see the module's doc).
+pub const MAX_ALLOWANCE: f64 = 2.0;
+
+/// The allowance time t_a in time steps: a_i = |v_i| t_a within [skin/2, MAX_ALLOWANCE
+/// skin/2]. Replayed on a discharge of the default funnel, 25 steps with a cap of 2 cut its
+/// rebuilds from 990 to 515 in 8,000 steps for 2% more list entries ("2026-12-25 (second
+/// session)" in `reports/performance.md`).
+pub const ALLOWANCE_STEPS: f64 = 25.0;
+
+/// How far a sphere moving at `speed` (m/s) may go from its reference before a rebuild (m):
+/// `speed t_a` within [`half_skin`, `MAX_ALLOWANCE half_skin`] (`half_skin` for a NaN speed).
+#[inline]
+pub fn allowance(speed: f64, t_a: f64, half_skin: f64) -> f64 {
+    let a = speed * t_a;
+    if a > half_skin {
+        a.min(MAX_ALLOWANCE * half_skin)
+    } else {
+        half_skin
+    }
+}
+
+/// Fills `out` with the scan radii r_i + (a_i − skin/2) of `radius` and the allowances
+/// `allow`; true when some allowance exceeds `half_skin`.
+pub(super) fn scan_radii(
+    allow: &[f64],
+    radius: &[f64],
+    half_skin: f64,
+    out: &mut Vec<f64>,
+) -> bool {
+    out.clear();
+    out.extend(radius.iter().zip(allow).map(|(r, a)| r + (a - half_skin)));
+    allow.iter().any(|a| *a > half_skin)
+}
+
 /// Verlet half list in compressed rows: the neighbours of i are `nbr[row[i]..row[i+1]]`, all
 /// with index > i, and `hist[k]` is the contact history of pair k.
 #[derive(Debug)]
@@ -192,6 +237,18 @@ pub struct NeighbourList<H: Copy + Default + Send + Sync> {
     pub(super) old_nbr: Vec<u32>,
     pub(super) old_hist: Vec<H>,
     pub(super) pos_at_build: Vec<DVec3>,
+    /// Per sphere: its allowance a_i (m), how far it may move from its reference (the module's
+    /// doc), and its scan radius r_i + a_i − skin/2 (m).
+    pub(super) allow: Vec<f64>,
+    pub(super) scan_radius: Vec<f64>,
+    allow_spare: Vec<f64>,
+    /// Some allowance exceeds skin/2 (else the uniform test of the kick is the exact one).
+    pub(super) wide: bool,
+    /// The allowance time t_a in time steps ([`ALLOWANCE_STEPS`] unless changed; 0 keeps every
+    /// allowance at skin/2, the plain Verlet list), and in seconds (the world sets it from its
+    /// time step before each rebuild).
+    pub allowance_steps: f64,
+    pub allowance_time: f64,
     /// new index -> index before the last rebuild
     pub order: Vec<u32>,
     pub(super) reorder: ReorderScratch,
@@ -224,6 +281,12 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             old_nbr: Vec::new(),
             old_hist: Vec::new(),
             pos_at_build: Vec::new(),
+            allow: Vec::new(),
+            scan_radius: Vec::new(),
+            allow_spare: Vec::new(),
+            wide: false,
+            allowance_steps: ALLOWANCE_STEPS,
+            allowance_time: 0.0,
             order: Vec::new(),
             reorder: ReorderScratch::default(),
             rebuilds: 0,
@@ -236,9 +299,22 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
     }
 
     /// Each sphere's reference position (where its pairs were last scanned; all the same
-    /// build's after a full rebuild) and the squared rebuild distance (skin/2)^2.
+    /// build's after a full rebuild) and the squared smallest allowance (skin/2)^2: a rebuild
+    /// may be due only once a sphere is farther than that from its reference
+    /// ([`Self::needs_rebuild`] tells).
     pub fn build_positions(&self) -> (&[DVec3], f64) {
         (&self.pos_at_build, 0.25 * self.skin * self.skin)
+    }
+
+    /// Each sphere's allowance (m; see the module's doc), in the particles' order.
+    pub fn allowances(&self) -> &[f64] {
+        &self.allow
+    }
+
+    /// True when some allowance exceeds skin/2, so that a sphere farther than skin/2 from its
+    /// reference does not by itself make a rebuild due.
+    pub fn wide_allowances(&self) -> bool {
+        self.wide
     }
 
     /// Partial rebuilds so far (`engine::partial_rebuild`).
@@ -246,15 +322,42 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.partial.count
     }
 
-    /// True when some particle moved more than skin/2 since the last build.
+    /// True when some sphere is farther from its reference than its allowance (skin/2 unless
+    /// [`Self::wide_allowances`]).
     pub fn needs_rebuild(&self, pos: &[DVec3]) -> bool {
         if pos.len() != self.pos_at_build.len() {
             return true;
         }
-        let lim2 = 0.25 * self.skin * self.skin;
+        if !self.wide {
+            let lim2 = 0.25 * self.skin * self.skin;
+            return pos
+                .iter()
+                .zip(&self.pos_at_build)
+                .any(|(p, q)| (*p - *q).length_squared() > lim2);
+        }
         pos.iter()
             .zip(&self.pos_at_build)
-            .any(|(p, q)| (*p - *q).length_squared() > lim2)
+            .zip(&self.allow)
+            .any(|((p, q), a)| (*p - *q).length_squared() > a * a)
+    }
+
+    /// Sets the allowances of the spheres `vel` (all at skin/2 for `uniform` or without an
+    /// allowance time), their scan radii, and `wide`.
+    pub(super) fn set_allowances(&mut self, vel: &[DVec3], radius: &[f64], uniform: bool) {
+        let (half, t_a) = (0.5 * self.skin, self.allowance_time);
+        self.allow.clear();
+        if uniform || t_a <= 0.0 {
+            self.allow.resize(vel.len(), half);
+        } else {
+            self.allow
+                .extend(vel.iter().map(|v| allowance(v.length(), t_a, half)));
+        }
+        self.refresh_scan_radii(radius);
+    }
+
+    /// The scan radii and `wide` from the allowances.
+    pub(super) fn refresh_scan_radii(&mut self, radius: &[f64]) {
+        self.wide = scan_radii(&self.allow, radius, 0.5 * self.skin, &mut self.scan_radius);
     }
 
     /// Rebuilds the list. Particles with `keep[i] == false` are dropped; the rest are sorted by
@@ -285,12 +388,20 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             return &self.order;
         }
         self.partial.since_full = 0;
-        let rmax = p.max_radius();
+        // the allowances from the speeds now, by the indices before the re-ordering, for the
+        // cell size; then re-ordered with the particles
+        self.set_allowances(&p.vel, &p.radius, !F::NONE);
+        let rmax = self.scan_radius.iter().copied().fold(0.0, f64::max);
         let min_cell = 2.0 * rmax + self.skin;
         let mut order = std::mem::take(&mut self.order);
         self.grid.bin(&p.pos, keep, min_cell, &mut order, team);
         p.reorder(&order, &mut self.reorder, team);
         self.order = order;
+        let mut spare = std::mem::take(&mut self.allow_spare);
+        spare.clear();
+        spare.extend(self.order.iter().map(|&o| self.allow[o as usize]));
+        self.allow_spare = std::mem::replace(&mut self.allow, spare);
+        self.refresh_scan_radii(&p.radius);
 
         std::mem::swap(&mut self.row, &mut self.old_row);
         std::mem::swap(&mut self.nbr, &mut self.old_nbr);
@@ -318,7 +429,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             grid: &self.grid,
             pos: &p.pos,
             soa: [&self.soa[0], &self.soa[1], &self.soa[2]],
-            radius: &p.radius,
+            radius: &self.scan_radius,
             order: &self.order,
             old_row: &self.old_row,
             old_nbr: &self.old_nbr,
@@ -425,6 +536,7 @@ struct RowScan<'a, H, F> {
     pos: &'a [DVec3],
     /// The positions' components (filled only for the vector test).
     soa: [&'a [f64]; 3],
+    /// The scan radii (the radii with every allowance at skin/2).
     radius: &'a [f64],
     order: &'a [u32],
     old_row: &'a [u32],
@@ -906,6 +1018,130 @@ mod tests {
         l.rebuild(&mut p, &keep, None);
         assert_eq!(full(&l), f0 + 2);
         assert_eq!(listed(&p, &l), brute(&p, skin));
+    }
+
+    /// The pairs whose references are within the two scan radii + skin (the scan's own sum).
+    fn brute_allowed(p: &Particles, refs: &[DVec3], allow: &[f64], skin: f64) -> Vec<(u64, u64)> {
+        let scan_r: Vec<f64> = (0..p.len())
+            .map(|i| p.radius[i] + (allow[i] - 0.5 * skin))
+            .collect();
+        let mut v = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let cut = scan_r[i] + skin + scan_r[j];
+                if (refs[i] - refs[j]).length_squared() < cut * cut {
+                    v.push((p.id[i].min(p.id[j]), p.id[i].max(p.id[j])));
+                }
+            }
+        }
+        v.sort();
+        v
+    }
+
+    /// Per-sphere allowances: a fast sphere may go farther before a rebuild, its pairs are
+    /// listed farther out, and every pair that touches while each sphere is within its
+    /// allowance is listed, after full and partial rebuilds, on one and two threads and with
+    /// the vector distance test alike.
+    #[test]
+    fn allowances_grow_with_speed_and_keep_every_touching_pair_listed() {
+        let skin = 0.005;
+        let half = 0.5 * skin;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let mut p = cloud(3000, 9);
+        // a third fast (allowance at the cap), a third in between, a third at rest
+        let t_a = 0.01;
+        for v in p.vel.iter_mut() {
+            let dir = (DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5).normalize();
+            let speed = match rng.gen_range(0..3) {
+                0 => 10.0 * MAX_ALLOWANCE * half / t_a,
+                1 => (1.0 + rng.gen::<f64>()) * half / t_a,
+                _ => 0.0,
+            };
+            *v = dir * speed;
+        }
+        let team = Team::new().unwrap();
+        let mut lists: Vec<(Particles, NeighbourList<u64>)> = (0..3)
+            .map(|_| (p.clone(), NeighbourList::<u64>::new(skin)))
+            .collect();
+        if let Some(k) = [PairKernel::Avx512, PairKernel::Avx2]
+            .into_iter()
+            .find(|k| k.cpu_supports())
+        {
+            lists[2].1.vector_scan = k;
+        }
+        let keep = vec![true; p.len()];
+        for (q, l) in lists.iter_mut() {
+            l.allowance_time = t_a;
+            l.rebuild(q, &keep, None);
+        }
+        let (q, l) = &lists[0];
+        assert!(l.wide_allowances());
+        for (a, v) in l.allowances().iter().zip(&q.vel) {
+            assert_eq!(*a, allowance(v.length(), t_a, half));
+            assert!(*a >= half && *a <= MAX_ALLOWANCE * half);
+        }
+        let at_cap = l
+            .allowances()
+            .iter()
+            .filter(|a| **a == MAX_ALLOWANCE * half)
+            .count();
+        assert!(at_cap > 800, "{at_cap} at the cap");
+        assert_eq!(listed(q, l), brute_allowed(q, &q.pos, l.allowances(), skin));
+        assert!(
+            listed(q, l).len() > brute(q, skin).len(),
+            "fast spheres list more"
+        );
+        let mut partial_seen = 0;
+        for round in 0..4 {
+            let (q, l) = &lists[0];
+            let (refs, allow) = (l.build_positions().0.to_vec(), l.allowances().to_vec());
+            // every sphere just within its allowance: no rebuild due, every touching pair listed
+            let mut within = q.clone();
+            for ((x, r), a) in within.pos.iter_mut().zip(&refs).zip(&allow) {
+                let dir = (DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5).normalize();
+                *x = *r + dir * (0.999 * a * rng.gen::<f64>().sqrt());
+            }
+            assert!(!l.needs_rebuild(&within.pos), "round {round}");
+            let now = listed(q, l);
+            for pair in brute(&within, 0.0) {
+                assert!(
+                    now.binary_search(&pair).is_ok(),
+                    "{pair:?} touches, round {round}"
+                );
+            }
+            // from the references, one sphere in twelve moves past half its allowance (a
+            // mover), one a bit farther than its allowance; the list is rebuilt (in part) on
+            // all three
+            let mut moved = refs.clone();
+            for ((x, r), a) in moved.iter_mut().zip(&refs).zip(&allow) {
+                if rng.gen::<f64>() < 1.0 / 12.0 {
+                    let dir = (DVec3::new(rng.gen(), rng.gen(), rng.gen()) - 0.5).normalize();
+                    *x = *r + dir * (0.6 + 0.35 * rng.gen::<f64>()) * a;
+                }
+            }
+            let far = round * 97 % moved.len();
+            moved[far] = refs[far] + DVec3::X * (1.01 * allow[far]);
+            assert!(l.needs_rebuild(&moved));
+            for (k, (q, l)) in lists.iter_mut().enumerate() {
+                q.pos.clone_from(&moved);
+                let team = (k == 1).then_some((&team, 1200));
+                l.rebuild(q, &keep, team);
+            }
+            let (q, l) = &lists[0];
+            for (oq, ol) in &lists[1..] {
+                assert_eq!((&l.row, &l.nbr, &l.owner), (&ol.row, &ol.nbr, &ol.owner));
+                assert_eq!(l.allowances(), ol.allowances());
+                assert_eq!(q.id, oq.id);
+            }
+            partial_seen = l.partial_rebuild_count();
+            let refs = l.build_positions().0;
+            assert_eq!(
+                listed(q, l),
+                brute_allowed(q, refs, l.allowances(), skin),
+                "round {round}"
+            );
+        }
+        assert_eq!(partial_seen, 4, "every rebuild after the first in part");
     }
 
     #[test]

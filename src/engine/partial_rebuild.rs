@@ -7,7 +7,9 @@
 //!
 //!   |x_ref,i − x_ref,j| < r_i + r_j + s,
 //!
-//! and a rebuild is due as soon as some sphere is more than s/2 from its own reference. Between
+//! and a rebuild is due as soon as some sphere is more than s/2 from its own reference (with
+//! per-sphere allowances a_i, `engine::neighbour`: s/2 becomes a_i, and s in the pair's
+//! cut-off a_i + a_j; the argument is the same). Between
 //! rebuilds every pair that overlaps is therefore listed (a pair not listed is apart):
 //! |x_i − x_j| ≥ |x_ref,i − x_ref,j| − |x_i − x_ref,i| − |x_j − x_ref,j| ≥ r_i + r_j.
 //! A full rebuild ([`NeighbourList::rebuild_filtered`]) sets every reference to the present
@@ -27,13 +29,16 @@
 //! the particle order and the rows).
 
 use super::kernel::PairKernel;
-use super::neighbour::{empty_rows, push_row_vector, CellGrid, NeighbourList};
+use super::neighbour::{
+    allowance, empty_rows, push_row_vector, scan_radii, CellGrid, NeighbourList,
+};
 use super::particles::Particles;
 use super::team::Team;
 use glam::DVec3;
 
-/// A sphere more than this many skins from its reference is a mover (its pairs are scanned
-/// again). Between s/4 and s/2 a non-mover can still go on until it reaches s/2.
+/// A sphere more than this many times twice its allowance from its reference is a mover (its
+/// pairs are scanned again): for an allowance of s/2, a quarter skin; a non-mover can go on
+/// until it reaches its allowance.
 pub const MOVER_DISTANCE: f64 = 0.25;
 
 /// At most this many partial rebuilds in a row; then a full one re-sorts the particles.
@@ -94,12 +99,14 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         {
             return false;
         }
-        let lim = MOVER_DISTANCE * self.skin;
-        let lim2 = lim * lim;
+        // a mover is farther from its reference than MOVER_DISTANCE of twice its allowance
+        // (a quarter skin for an allowance of skin/2)
         s.moved.clear();
         let (mut kept, mut movers) = (0usize, 0usize);
-        for ((x, r), &k) in p.pos.iter().zip(&self.pos_at_build).zip(keep) {
-            let m = (*x - *r).length_squared() > lim2;
+        let refs = self.pos_at_build.iter().zip(&self.allow);
+        for ((x, (r, a)), &k) in p.pos.iter().zip(refs).zip(keep) {
+            let lim = MOVER_DISTANCE * (2.0 * a);
+            let m = (*x - *r).length_squared() > lim * lim;
             s.moved.push(m);
             kept += k as usize;
             movers += (m && k) as usize;
@@ -124,13 +131,27 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         if n < n_old {
             p.reorder(&self.order, &mut self.reorder, team);
         }
-        // the movers' references are where they are now, the others' stay; in place, as
-        // order[k] >= k increases with k, so no reference is read after it was overwritten
-        for (k, (x, &o)) in p.pos.iter().zip(&self.order).enumerate() {
+        // the movers' references are where they are now and their allowances from their
+        // speeds now, the others' stay; in place, as order[k] >= k increases with k, so no
+        // reference is read after it was overwritten
+        let (half, t_a) = (0.5 * self.skin, self.allowance_time);
+        for (k, ((x, v), &o)) in p.pos.iter().zip(&p.vel).zip(&self.order).enumerate() {
             let o = o as usize;
-            self.pos_at_build[k] = if s.moved[o] { *x } else { self.pos_at_build[o] };
+            if s.moved[o] {
+                self.pos_at_build[k] = *x;
+                self.allow[k] = if t_a > 0.0 {
+                    allowance(v.length(), t_a, half)
+                } else {
+                    half
+                };
+            } else {
+                self.pos_at_build[k] = self.pos_at_build[o];
+                self.allow[k] = self.allow[o];
+            }
         }
         self.pos_at_build.truncate(n);
+        self.allow.truncate(n);
+        self.wide = scan_radii(&self.allow, &p.radius, half, &mut self.scan_radius);
         s.moved_new.clear();
         s.moved_new
             .extend(self.order.iter().map(|&o| s.moved[o as usize]));
@@ -138,7 +159,8 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         // the movers' pairs, from a grid of the references
         s.all_kept.clear();
         s.all_kept.resize(n, true);
-        let min_cell = 2.0 * p.max_radius() + self.skin;
+        let rmax = self.scan_radius.iter().copied().fold(0.0, f64::max);
+        let min_cell = 2.0 * rmax + self.skin;
         self.grid.bin(
             &self.pos_at_build,
             &s.all_kept,
@@ -155,7 +177,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             for (a, v) in self.soa.iter_mut().enumerate() {
                 v.extend(s.by_cell.iter().map(|&j| refs[j as usize][a]));
             }
-            let r = s.by_cell.iter().map(|&j| p.radius[j as usize]);
+            let r = s.by_cell.iter().map(|&j| self.scan_radius[j as usize]);
             s.sorted_radius.extend(r);
         }
         std::mem::swap(&mut self.row, &mut self.old_row);
@@ -167,7 +189,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
                 .then_some(([&sx[..], sy, sz], &s.sorted_radius[..])),
             vector,
             refs: &self.pos_at_build,
-            radius: &p.radius,
+            radius: &self.scan_radius,
             skin: self.skin,
             grid: &self.grid,
             by_cell: &s.by_cell,
@@ -283,7 +305,7 @@ struct Extra<'a> {
 
 /// What the two parts of a partial rebuild read.
 struct PartialScan<'a, H> {
-    /// The references after the rebuild.
+    /// The references and the scan radii after the rebuild.
     refs: &'a [DVec3],
     radius: &'a [f64],
     skin: f64,
@@ -307,7 +329,7 @@ struct PartialScan<'a, H> {
 
 impl<H: Copy + Default> PartialScan<'_, H> {
     /// The pairs of the movers in `range` with every sphere whose reference is within
-    /// r_i + r_j + skin of theirs (all 27 cells around: both halves of the list).
+    /// the two scan radii + skin of theirs (all 27 cells around: both halves of the list).
     fn movers(&self, range: std::ops::Range<usize>, out: &mut MoverRows) {
         let (g, refs) = (self.grid, self.refs);
         out.row.clear();

@@ -66,8 +66,10 @@ pub struct WallSet<H: Copy + Default> {
     /// m: what [`carried_face`] allows for the round-off of a face depth and of a distance
     /// (1e-9 of the walls' largest coordinate + 1 m: some orders of magnitude above it)
     depth_slack: f64,
-    /// per particle: its centre when its candidate row was built (m)
+    /// per particle: its centre when its candidate row was built (m), and its allowance then
+    /// (m; the row reaches radius + twice that)
     built_at: Vec<DVec3>,
+    built_allow: Vec<f64>,
     /// the rows of the last rebuild, per old particle index (kept rows are copied from here)
     old: OldRows,
     /// set when the walls changed (a gate opened): the next rebuild queries every sphere
@@ -164,6 +166,7 @@ struct OldRows {
     key: Vec<u32>,
     depth: Vec<f64>,
     built_at: Vec<DVec3>,
+    built_allow: Vec<f64>,
 }
 
 /// Candidate rows being written, for a range of particles: per particle its candidates' end
@@ -176,6 +179,8 @@ struct Rows<'a> {
     key: &'a mut Vec<u32>,
     depth: &'a mut Vec<f64>,
     built_at: &'a mut Vec<DVec3>,
+    /// per particle: its allowance when its row was built (the row reaches twice as far)
+    built_allow: &'a mut Vec<f64>,
 }
 
 impl Rows<'_> {
@@ -186,6 +191,7 @@ impl Rows<'_> {
         self.key.clear();
         self.depth.clear();
         self.built_at.clear();
+        self.built_allow.clear();
     }
 
     /// Appends the rows of the next range (built with their own offsets from 0).
@@ -197,6 +203,7 @@ impl Rows<'_> {
         self.key.extend_from_slice(next.key);
         self.depth.extend_from_slice(next.depth);
         self.built_at.extend_from_slice(next.built_at);
+        self.built_allow.extend_from_slice(next.built_allow);
     }
 }
 
@@ -212,7 +219,8 @@ struct RowSource<'a> {
     refs: &'a [DVec3],
     order: &'a [u32],
     n_old: usize,
-    skin: f64,
+    /// per particle: how far it may go from its reference before the next rebuild (m)
+    allow: &'a [f64],
     slack: f64,
 }
 
@@ -227,13 +235,22 @@ impl RowSource<'_> {
         found: &mut Vec<TriRef>,
         mut query: impl FnMut(DVec3, f64, &mut Vec<TriRef>),
     ) -> usize {
-        let (old, skin, meshes) = (self.old, self.skin, self.meshes);
+        let (old, meshes) = (self.old, self.meshes);
         let mut carried = 0;
         for i in range {
-            let (p, r) = (&self.pos[i], self.radius[i]);
+            let (p, r, a) = (&self.pos[i], self.radius[i], self.allow[i]);
+            // the row's triangles serve while the centre is within twice the allowance it was
+            // built with; until the next rebuild the centre stays within `a` of its reference
+            // (for allowances of skin/2: a skin, and a reference within skin/2 of the build)
             let o = self.order[i] as usize;
-            if self.reuse && o < self.n_old && carry_row(old.built_at[o], self.refs[i], 0.5 * skin)
-            {
+            let carry = |o: usize| {
+                let room = 2.0 * old.built_allow[o] - a;
+                room > 0.0 && carry_row(old.built_at[o], self.refs[i], room)
+            };
+            // the face regions of rows that serve until the next rebuild: more than twice the
+            // allowance deep (the centre moves less than 1.5 a from where it is now)
+            let skin = 2.0 * a;
+            if self.reuse && o < self.n_old && carry(o) {
                 let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
                 out.cand.extend_from_slice(&old.cand[s..e]);
                 out.key.extend_from_slice(&old.key[s..e]);
@@ -247,11 +264,13 @@ impl RowSource<'_> {
                     out.in_face.push(face);
                 }
                 out.built_at.push(old.built_at[o]);
+                out.built_allow.push(old.built_allow[o]);
                 out.row.push(out.cand.len() as u32);
                 carried += 1;
                 continue;
             }
             out.built_at.push(*p);
+            out.built_allow.push(a);
             let reach = r + skin;
             query(*p, reach, found);
             // keep the triangles within reach (the grid gives every triangle of the cells
@@ -324,6 +343,7 @@ impl<H: Copy + Default> WallSet<H> {
             cand_depth: Vec::new(),
             depth_slack: 1e-9 * (1.0 + extent),
             built_at: Vec::new(),
+            built_allow: Vec::new(),
             old: OldRows::default(),
             rows_stale: true,
             rows_carried: 0,
@@ -391,6 +411,11 @@ impl<H: Copy + Default> WallSet<H> {
     /// skin deep: inside until the next rebuild, the centre moving less than skin/2 +
     /// |x − x_ref| ≤ 3 skin/4 from where it is).
     /// The contacts, their order and the formula each is computed by are the same either way.
+    ///
+    /// This is the case of every allowance at skin/2 ([`crate::engine::neighbour`]); with
+    /// per-sphere allowances a ([`Self::rebuild_on`]) a fresh row reaches radius + 2a, a row
+    /// built with allowance a_b is carried while |x_ref − built| < 2 a_b − a, and a face
+    /// region is marked more than 2a deep: the same argument with 2a for the skin.
     pub fn rebuild(
         &mut self,
         pos: &[DVec3],
@@ -400,10 +425,12 @@ impl<H: Copy + Default> WallSet<H> {
         order: &[u32],
         n_old: usize,
     ) {
-        self.rebuild_on(None, pos, radius, refs, skin, order, n_old, || {});
+        let allow = vec![0.5 * skin; pos.len()];
+        self.rebuild_on(None, pos, radius, refs, &allow, order, n_old, || {});
     }
 
-    /// [`Self::rebuild`] with a `team`: the rows of the last particles are built on the worker,
+    /// [`Self::rebuild`] with each sphere's allowance `allow` (m; skin/2 in the plain Verlet
+    /// list) and a `team`: the rows of the last particles are built on the worker,
     /// which runs `beside` after them; the same rows, so the same bits. Where the particles
     /// are split follows the clock (the side that finished first takes more particles at the
     /// next rebuild), which changes the work of each thread, not the rows. On one thread, or
@@ -416,7 +443,7 @@ impl<H: Copy + Default> WallSet<H> {
         pos: &[DVec3],
         radius: &[f64],
         refs: &[DVec3],
-        skin: f64,
+        allow: &[f64],
         order: &[u32],
         n_old: usize,
         beside: impl FnOnce() + Send,
@@ -428,6 +455,7 @@ impl<H: Copy + Default> WallSet<H> {
         std::mem::swap(&mut self.cand_key, &mut old.key);
         std::mem::swap(&mut self.cand_depth, &mut old.depth);
         std::mem::swap(&mut self.built_at, &mut old.built_at);
+        std::mem::swap(&mut self.built_allow, &mut old.built_allow);
         let reuse = !self.rows_stale && old.built_at.len() == n_old;
         self.rows_stale = false;
         let mut rows = Rows {
@@ -437,6 +465,7 @@ impl<H: Copy + Default> WallSet<H> {
             key: &mut self.cand_key,
             depth: &mut self.cand_depth,
             built_at: &mut self.built_at,
+            built_allow: &mut self.built_allow,
         };
         rows.clear();
         rows.row.push(0);
@@ -454,10 +483,10 @@ impl<H: Copy + Default> WallSet<H> {
                     refs,
                     order,
                     n_old,
-                    skin,
+                    allow,
                     slack: self.depth_slack,
                 };
-                let fits = || radius.iter().all(|r| r + skin <= margin);
+                let fits = || radius.iter().zip(allow).all(|(r, a)| r + 2.0 * a <= margin);
                 match team {
                     Some(team) if fits() => {
                         let grid = &*grid;
@@ -471,6 +500,7 @@ impl<H: Copy + Default> WallSet<H> {
                             key: &mut self.rows_b.key,
                             depth: &mut self.rows_b.depth,
                             built_at: &mut self.rows_b.built_at,
+                            built_allow: &mut self.rows_b.built_allow,
                         };
                         second.clear();
                         let point = |p, _, out: &mut Vec<TriRef>| grid.query_point(p, out);
@@ -1022,6 +1052,7 @@ mod tests {
         let order: Vec<u32> = (0..n as u32 - 1).rev().collect();
         let now: Vec<DVec3> = order.iter().map(|&o| moved[o as usize]).collect();
         let (r0, r1) = (vec![R; n], vec![R; now.len()]);
+        let (a0, a1) = (vec![0.5 * SKIN; n], vec![0.5 * SKIN; now.len()]);
         let mut one = funnel_walls(&meshes);
         one.rebuild(&pos, &r0, &pos, SKIN, &identity, n);
         let first = rows_of(&one);
@@ -1033,15 +1064,92 @@ mod tests {
             let mut two = funnel_walls(&meshes);
             let mut runs = 0;
             two.first_share = share;
-            two.rebuild_on(Some(&team), &pos, &r0, &pos, SKIN, &identity, n, || {
+            two.rebuild_on(Some(&team), &pos, &r0, &pos, &a0, &identity, n, || {
                 runs += 1
             });
             assert_eq!(rows_of(&two), first, "share {share}, fresh rows");
             two.first_share = share;
-            two.rebuild_on(Some(&team), &now, &r1, &now, SKIN, &order, n, || runs += 1);
+            two.rebuild_on(Some(&team), &now, &r1, &now, &a1, &order, n, || runs += 1);
             assert_eq!(rows_of(&two), second, "share {share}, carried rows");
             assert_eq!(runs, 2);
         }
+    }
+
+    /// The wall contacts of spheres at `at` from the rows of `w`: sphere and face group key,
+    /// with the overlap (the formula, plane or closest point, may differ by round-off).
+    fn contact_keys(w: &mut WallSet<()>, at: &[DVec3]) -> Vec<(usize, u32, f64)> {
+        w.begin_pass();
+        let (geom, mut pass) = w.pass();
+        let mut got = Vec::new();
+        for (i, p) in at.iter().enumerate() {
+            pass.for_each_contact(&geom, i, *p, R, |t, _| got.push((i, t.key, t.overlap)));
+        }
+        got
+    }
+
+    /// With per-sphere allowances (skin/2 to twice that), rows built fresh or carried over find
+    /// every wall contact of spheres that moved up to their allowance from their references,
+    /// straight towards the walls (the worst case).
+    #[test]
+    fn rows_with_allowances_find_every_contact_within_them() {
+        let f = VFunnel::default();
+        let meshes = vec![f.walls_mesh().unwrap(), f.gate_mesh().unwrap()];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(29);
+        let pos = near_the_walls(&f, 2000, &mut rng);
+        let n = pos.len();
+        let identity: Vec<u32> = (0..n as u32).collect();
+        let radius = vec![R; n];
+        let allow = |rng: &mut rand_chacha::ChaCha8Rng| match rng.gen_range(0..3) {
+            0 => 0.5 * SKIN,
+            1 => SKIN,
+            _ => (0.5 + 0.5 * rng.gen::<f64>()) * SKIN,
+        };
+        let a0: Vec<f64> = (0..n).map(|_| allow(&mut rng)).collect();
+        let mut walls = funnel_walls(&meshes);
+        walls.rebuild_on(None, &pos, &radius, &pos, &a0, &identity, n, || {});
+        let check = |walls: &mut WallSet<()>, refs: &[DVec3], a: &[f64], what: &str| {
+            let later: Vec<DVec3> = refs
+                .iter()
+                .zip(a)
+                .map(|(r, a)| towards_the_walls(*r, 0.999 * a, &meshes))
+                .collect();
+            let mut fresh = funnel_walls(&meshes);
+            fresh.rebuild(&later, &radius, &later, SKIN, &identity, n);
+            let (got, want) = (
+                contact_keys(walls, &later),
+                contact_keys(&mut fresh, &later),
+            );
+            assert!(want.len() > 500, "{what}: only {} contacts", want.len());
+            assert_eq!(got.len(), want.len(), "{what}: every contact found");
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!((g.0, g.1), (w.0, w.1), "{what}");
+                assert!(
+                    (g.2 - w.2).abs() < 1e-12,
+                    "{what}: overlap {} against {}",
+                    g.2,
+                    w.2
+                );
+            }
+        };
+        check(&mut walls, &pos, &a0, "fresh rows");
+        // the next rebuild: the references moved by up to 0.45 of the allowance they had (the
+        // rows' build), the allowances drawn again (some carried rows then serve, some not),
+        // the centres up to half the new allowance from the references
+        let refs: Vec<DVec3> = pos
+            .iter()
+            .zip(&a0)
+            .map(|(p, a)| towards_the_walls(*p, 0.45 * a * rng.gen::<f64>(), &meshes))
+            .collect();
+        let a1: Vec<f64> = (0..n).map(|_| allow(&mut rng)).collect();
+        let now: Vec<DVec3> = refs
+            .iter()
+            .zip(&a1)
+            .map(|(r, a)| towards_the_walls(*r, 0.499 * a, &meshes))
+            .collect();
+        walls.rebuild_on(None, &now, &radius, &refs, &a1, &identity, n, || {});
+        let carried = walls.rows_carried();
+        assert!(carried > 100 && carried < n - 100, "{carried} carried");
+        check(&mut walls, &refs, &a1, "carried and fresh rows");
     }
 
     /// A row carried over at a rebuild (its sphere moved less than skin/2 since the row was

@@ -137,12 +137,14 @@ struct KickInput<'a> {
     avx2: bool,
 }
 
-/// Lists in `watch` the particles whose centre is below `z` (positions at a list build). With
-/// `z` = sink + skin, no other particle can reach the sink before the list is rebuilt, since
-/// that happens once one has moved skin/2.
-fn watch_sink(pos: &[DVec3], z: f64, watch: &mut Vec<u32>) {
+/// Lists in `watch` the particles whose centre is below `sink_z` + twice their allowance
+/// (positions at a list build). No other particle can reach the sink before the list is
+/// rebuilt: until then each is within its allowance of its reference, which is within half of
+/// it from the centre at the build.
+fn watch_sink(pos: &[DVec3], allow: &[f64], sink_z: f64, watch: &mut Vec<u32>) {
     watch.clear();
-    let below = pos.iter().enumerate().filter(|(_, x)| x.z < z);
+    let below = pos.iter().zip(allow).enumerate();
+    let below = below.filter(|(_, (x, a))| x.z < sink_z + 2.0 * *a);
     watch.extend(below.map(|(i, _)| i as u32));
 }
 
@@ -357,6 +359,11 @@ impl<M: ContactLaw> World<M> {
         } else {
             self.kick_drift::<1>(h, dt)
         };
+        // the kick tells whether a sphere went farther than skin/2, the smallest allowance;
+        // where some are larger, whether one went beyond its own
+        if moved && self.nlist.wide_allowances() {
+            moved = self.nlist.needs_rebuild(&self.particles.pos);
+        }
         if EFFECTS {
             if let Some(c) = self.clumps.as_mut() {
                 c.kick_drift(h, dt, &mut self.particles); // bonds issue: rigid bodies
@@ -512,7 +519,7 @@ impl<M: ContactLaw> World<M> {
 
     fn rebuild_with<const EFFECTS: bool>(&mut self) {
         let n_old = self.particles.len();
-        let skin = self.nlist.skin;
+        self.nlist.allowance_time = self.nlist.allowance_steps * self.dt;
         // bonds issue: pairs inside a clump, and YADE-mode bonded pairs, are left out; the
         // filtered rebuild is only used when they exist
         let excl_bonds = match self.bonds.as_mut() {
@@ -554,20 +561,20 @@ impl<M: ContactLaw> World<M> {
         // half of the wall rows, then the count and the watch list
         let walls = &mut self.walls;
         let p = &self.particles;
-        let refs = self.nlist.build_positions().0;
+        let (refs, allow) = (self.nlist.build_positions().0, self.nlist.allowances());
         let (watch, sink_z) = (&mut self.sink_watch, self.sink_z);
         self.sink_watch_z = sink_z;
+        let (pos, radius) = (&p.pos, &p.radius);
         match self.team.as_ref() {
             None => {
-                walls.rebuild(&p.pos, &p.radius, refs, skin, order, n_old);
-                watch_sink(&p.pos, sink_z + skin, watch);
+                walls.rebuild_on(None, pos, radius, refs, allow, order, n_old, || {});
+                watch_sink(pos, allow, sink_z, watch);
             }
             Some(team) => {
                 let (nl, prefix) = (&self.nlist, &mut self.contacts_prefix);
-                let (pos, radius) = (&p.pos, &p.radius);
-                walls.rebuild_on(Some(team), pos, radius, refs, skin, order, n_old, || {
+                walls.rebuild_on(Some(team), pos, radius, refs, allow, order, n_old, || {
                     touching_prefix(pos, radius, &nl.row, &nl.nbr, prefix);
-                    watch_sink(pos, sink_z + skin, watch);
+                    watch_sink(pos, allow, sink_z, watch);
                 });
             }
         }

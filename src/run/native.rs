@@ -1,6 +1,7 @@
 //! Native runs: fill and settle with the gate closed, then discharge from a packing.
 
 use super::dispatch::{dispatch, WithLaw};
+use crate::engine::neighbour::MAX_ALLOWANCE;
 use crate::engine::walls::WallSet;
 use crate::engine::{Sphere, Watchdog, World};
 use crate::error::{Error, Result};
@@ -117,7 +118,9 @@ pub fn build_world_with<M: ContactLaw>(
         setup.mesh_is_gate.clone(),
         setup.planes.clone(),
         (2.0 * setup.r_max + setup.skin).max(1e-6),
-        setup.r_max + setup.skin,
+        // a sphere's wall row reaches its radius + twice its allowance (at most
+        // MAX_ALLOWANCE skin/2)
+        setup.r_max + MAX_ALLOWANCE * setup.skin,
     )?;
     let mut world = World::new(
         particles,
