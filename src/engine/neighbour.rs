@@ -197,7 +197,8 @@ pub const MAX_ALLOWANCE: f64 = 2.0;
 pub const ALLOWANCE_STEPS: f64 = 25.0;
 
 /// How far a sphere moving at `speed` (m/s) may go from its reference before a rebuild (m):
-/// `speed t_a` within [`half_skin`, `MAX_ALLOWANCE half_skin`] (`half_skin` for a NaN speed).
+/// `speed t_a` within [`half_skin`, `MAX_ALLOWANCE half_skin`] (`half_skin` for a NaN speed,
+/// and wherever `t_a` <= 0: the plain Verlet list).
 #[inline]
 pub fn allowance(speed: f64, t_a: f64, half_skin: f64) -> f64 {
     let a = speed * t_a;
@@ -341,18 +342,17 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             .any(|((p, q), a)| (*p - *q).length_squared() > a * a)
     }
 
-    /// Sets the allowances of the spheres `vel` (all at skin/2 for `uniform` or without an
-    /// allowance time), their scan radii, and `wide`.
-    pub(super) fn set_allowances(&mut self, vel: &[DVec3], radius: &[f64], uniform: bool) {
+    /// Sets the allowances of the spheres `vel` (all at skin/2 for `uniform`); the scan radii
+    /// and `wide` are left to [`Self::refresh_scan_radii`].
+    fn set_allowances(&mut self, vel: &[DVec3], uniform: bool) {
         let (half, t_a) = (0.5 * self.skin, self.allowance_time);
         self.allow.clear();
-        if uniform || t_a <= 0.0 {
+        if uniform {
             self.allow.resize(vel.len(), half);
         } else {
             self.allow
                 .extend(vel.iter().map(|v| allowance(v.length(), t_a, half)));
         }
-        self.refresh_scan_radii(radius);
     }
 
     /// The scan radii and `wide` from the allowances.
@@ -390,8 +390,14 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
         self.partial.since_full = 0;
         // the allowances from the speeds now, by the indices before the re-ordering, for the
         // cell size; then re-ordered with the particles
-        self.set_allowances(&p.vel, &p.radius, !F::NONE);
-        let rmax = self.scan_radius.iter().copied().fold(0.0, f64::max);
+        self.set_allowances(&p.vel, !F::NONE);
+        let half = 0.5 * self.skin;
+        let scan_r = p
+            .radius
+            .iter()
+            .zip(&self.allow)
+            .map(|(r, a)| r + (a - half));
+        let rmax = scan_r.fold(0.0, f64::max);
         let min_cell = 2.0 * rmax + self.skin;
         let mut order = std::mem::take(&mut self.order);
         self.grid.bin(&p.pos, keep, min_cell, &mut order, team);

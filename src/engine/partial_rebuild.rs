@@ -139,11 +139,7 @@ impl<H: Copy + Default + Send + Sync> NeighbourList<H> {
             let o = o as usize;
             if s.moved[o] {
                 self.pos_at_build[k] = *x;
-                self.allow[k] = if t_a > 0.0 {
-                    allowance(v.length(), t_a, half)
-                } else {
-                    half
-                };
+                self.allow[k] = allowance(v.length(), t_a, half);
             } else {
                 self.pos_at_build[k] = self.pos_at_build[o];
                 self.allow[k] = self.allow[o];
