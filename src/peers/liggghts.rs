@@ -41,8 +41,8 @@ use std::path::Path;
 
 use glam::DVec3;
 
+use crate::peers::deck_dir::{check_probe_velocities, start_deck_dir, steps_for, write_sink_mesh};
 use crate::peers::scene::{sphere_mass, PeerContact, PeerScene, Rolling};
-use crate::peers::stl::{horizontal_rectangle, read_ascii_stl, write_ascii_stl};
 use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 
 /// Name of the input script inside the deck dir.
@@ -108,10 +108,6 @@ pub fn damping_ratio(e: f64) -> f64 {
     -l / (l * l + std::f64::consts::PI * std::f64::consts::PI).sqrt()
 }
 
-fn steps_for(t: f64, dt: f64) -> u64 {
-    (t / dt).round().max(0.0) as u64
-}
-
 fn write_deck(
     scene: &PeerScene,
     dir: &Path,
@@ -142,42 +138,11 @@ fn write_deck(
         });
     }
     if let Some(p) = probe {
-        let n = scene.packing.as_ref().map(|p| p.len()).unwrap_or(0);
-        if p.velocities.len() != n || n == 0 {
-            return Err(PeerError::InvalidScene {
-                field: "probe.velocities".into(),
-                message: format!(
-                    "a probe needs a packing and one velocity per particle ({} velocities, {} particles)",
-                    p.velocities.len(),
-                    n
-                ),
-            });
-        }
+        check_probe_velocities(scene, p.velocities.len())?;
     }
-    std::fs::create_dir_all(dir).map_err(|e| PeerError::io(dir, e))?;
-    let mut files = vec![SCRIPT.to_string(), "deck.json".to_string()];
-
-    // Meshes: validate, then copy.
-    for (src, name) in [
-        (&scene.walls_stl, "walls.stl"),
-        (&scene.gate_stl, "gate.stl"),
-    ] {
-        read_ascii_stl(src)?;
-        let bytes = std::fs::read(src).map_err(|e| PeerError::io(src, e))?;
-        write_atomic(&dir.join(name), &bytes)?;
-        files.push(name.to_string());
-    }
-    // Sink plane, slightly inside the box in x/y (LIGGGHTS wants meshes inside the domain).
-    let ext = scene.domain_hi - scene.domain_lo;
-    let lo = scene.domain_lo + ext * 1e-3;
-    let hi = scene.domain_hi - ext * 1e-3;
+    let mut files = start_deck_dir(scene, dir, SCRIPT, &[])?;
     if probe.is_none() {
-        write_ascii_stl(
-            &dir.join("sink.stl"),
-            "sink",
-            &horizontal_rectangle((lo.x, lo.y), (hi.x, hi.y), scene.sink_z),
-        )?;
-        files.push("sink.stl".to_string());
+        write_sink_mesh(scene, dir, &mut files)?;
     }
 
     let nout = steps_for(scene.output_interval, scene.dt).max(1);

@@ -76,9 +76,9 @@ use std::path::Path;
 use glam::{DMat3, DQuat, DVec3};
 
 use crate::peers::bodies::{PeerClumpTemplate, PeerClumps};
+use crate::peers::deck_dir::{self, start_deck_dir, write_sink_mesh};
 use crate::peers::liggghts::liggghts_seed;
 use crate::peers::scene::{PeerContact, PeerScene, Rolling};
-use crate::peers::stl::{horizontal_rectangle, read_ascii_stl, write_ascii_stl};
 use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 
 pub const SCRIPT: &str = "in.freshdem";
@@ -111,10 +111,7 @@ pub struct PlacedClump {
 }
 
 fn unsupported(feature: &str) -> PeerError {
-    PeerError::Unsupported {
-        engine: Engine::Liggghts,
-        feature: feature.to_string(),
-    }
+    deck_dir::unsupported(Engine::Liggghts, feature)
 }
 
 fn invalid(field: &str, message: String) -> PeerError {
@@ -411,26 +408,9 @@ pub fn write_deck(
     let funnel = probe.is_none();
     let ntypes = clumps.templates.len() + 1;
 
-    std::fs::create_dir_all(dir).map_err(|e| PeerError::io(dir, e))?;
-    let mut files = vec![SCRIPT.to_string(), "deck.json".to_string()];
-    for (src, name) in [
-        (&scene.walls_stl, "walls.stl"),
-        (&scene.gate_stl, "gate.stl"),
-    ] {
-        read_ascii_stl(src)?;
-        let bytes = std::fs::read(src).map_err(|e| PeerError::io(src, e))?;
-        write_atomic(&dir.join(name), &bytes)?;
-        files.push(name.to_string());
-    }
+    let mut files = start_deck_dir(scene, dir, SCRIPT, &[])?;
     if funnel {
-        let ext = scene.domain_hi - scene.domain_lo;
-        let (lo, hi) = (scene.domain_lo + ext * 1e-3, scene.domain_hi - ext * 1e-3);
-        write_ascii_stl(
-            &dir.join("sink.stl"),
-            "sink",
-            &horizontal_rectangle((lo.x, lo.y), (hi.x, hi.y), scene.sink_z),
-        )?;
-        files.push("sink.stl".to_string());
+        write_sink_mesh(scene, dir, &mut files)?;
     }
 
     let mut s = String::new();

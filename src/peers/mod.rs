@@ -5,6 +5,7 @@
 
 pub mod bodies; // bonds issue
 pub mod convert;
+mod deck_dir;
 pub mod detect;
 pub mod golden;
 pub mod liggghts;

@@ -21,10 +21,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::peers::deck_dir::{self, check_probe_velocities, start_deck_dir, steps_for};
 use crate::peers::liggghts::ContactProbe;
 use crate::peers::mapping::{yade_beta, yade_wall_material};
 use crate::peers::scene::{write_packing_csv, PeerContact, PeerScene, Rolling};
-use crate::peers::stl::read_ascii_stl;
 use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 
 /// Name of the script inside the deck dir.
@@ -51,15 +51,8 @@ pub fn write_yade_probe_deck(
     write_deck(scene, dir, Some(probe))
 }
 
-fn unsupported(feature: &str) -> PeerError {
-    PeerError::Unsupported {
-        engine: Engine::Yade,
-        feature: feature.to_string(),
-    }
-}
-
-fn steps_for(t: f64, dt: f64) -> u64 {
-    (t / dt).round().max(0.0) as u64
+pub(super) fn unsupported(feature: &str) -> PeerError {
+    deck_dir::unsupported(Engine::Yade, feature)
 }
 
 /// Number of spheres per radius class from mass fractions (number ∝ w/r³), largest remainder
@@ -91,8 +84,32 @@ pub fn fill_counts(count: usize, radii: &[(f64, f64)]) -> Vec<(f64, usize)> {
     out
 }
 
-fn py_vec(v: glam::DVec3) -> String {
+/// A Python tuple `(x, y, z)` of `v`, each exact ([`g`]).
+pub(super) fn py_vec(v: glam::DVec3) -> String {
     format!("({}, {}, {})", g(v.x), g(v.y), g(v.z))
+}
+
+/// The facet material `wall` (E_w in Pa, nu_w) after the comment `facet_comment`, then the
+/// Mindlin damping constant `BETA` from `restitution`, as both YADE templates read them.
+pub(super) fn write_facets_and_beta(
+    w: &mut String,
+    facet_comment: &str,
+    wall: (f64, f64),
+    restitution: f64,
+) {
+    let _ = writeln!(w, "# {facet_comment}");
+    let _ = writeln!(
+        w,
+        "WALL_YOUNG = {}\nWALL_POISSON = {}",
+        g(wall.0),
+        g(wall.1)
+    );
+    let _ = writeln!(
+        w,
+        "# restitution e = {}: betan = betas = sqrt(5/6)|ln e|/sqrt(ln^2 e + pi^2)",
+        g(restitution)
+    );
+    let _ = writeln!(w, "BETA = {}", g(yade_beta(restitution)));
 }
 
 fn write_deck(
@@ -130,29 +147,9 @@ fn write_deck(
             ))
         })?;
     if let Some(p) = probe {
-        let n = scene.packing.as_ref().map(|p| p.len()).unwrap_or(0);
-        if p.velocities.len() != n || n == 0 {
-            return Err(PeerError::InvalidScene {
-                field: "probe.velocities".into(),
-                message: format!(
-                    "a probe needs a packing and one velocity per particle ({} velocities, {} particles)",
-                    p.velocities.len(),
-                    n
-                ),
-            });
-        }
+        check_probe_velocities(scene, p.velocities.len())?;
     }
-    std::fs::create_dir_all(dir).map_err(|e| PeerError::io(dir, e))?;
-    let mut files = vec![SCRIPT.to_string(), "deck.json".to_string()];
-    for (src, name) in [
-        (&scene.walls_stl, "walls.stl"),
-        (&scene.gate_stl, "gate.stl"),
-    ] {
-        read_ascii_stl(src)?;
-        let bytes = std::fs::read(src).map_err(|e| PeerError::io(src, e))?;
-        write_atomic(&dir.join(name), &bytes)?;
-        files.push(name.to_string());
-    }
+    let mut files = start_deck_dir(scene, dir, SCRIPT, &[])?;
     if let Some(pk) = &scene.packing {
         write_packing_csv(&dir.join("packing.csv"), pk)?;
         files.push("packing.csv".to_string());
@@ -202,22 +199,12 @@ fn write_deck(
         g(m.friction_pp),
         g(m.friction_pw)
     );
-    let _ = writeln!(
+    write_facets_and_beta(
         w,
-        "# facet material: YADE uses R = 2r/3 for sphere-facet, LIGGGHTS R = r for sphere-wall;\n# (E_w, nu_w) restore k_no = 4/3 E* sqrt(R) and k_so = 8 G* sqrt(R) of LIGGGHTS' wall contact"
+        "facet material: YADE uses R = 2r/3 for sphere-facet, LIGGGHTS R = r for sphere-wall;\n# (E_w, nu_w) restore k_no = 4/3 E* sqrt(R) and k_so = 8 G* sqrt(R) of LIGGGHTS' wall contact",
+        (wall_e, wall_nu),
+        m.restitution,
     );
-    let _ = writeln!(
-        w,
-        "WALL_YOUNG = {}\nWALL_POISSON = {}",
-        g(wall_e),
-        g(wall_nu)
-    );
-    let _ = writeln!(
-        w,
-        "# restitution e = {}: betan = betas = sqrt(5/6)|ln e|/sqrt(ln^2 e + pi^2)",
-        g(m.restitution)
-    );
-    let _ = writeln!(w, "BETA = {}", g(yade_beta(m.restitution)));
     let _ = writeln!(w, "GRAVITY = {}", py_vec(scene.gravity));
     let _ = writeln!(
         w,

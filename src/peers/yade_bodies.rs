@@ -17,9 +17,10 @@ use std::path::Path;
 
 use glam::DVec3;
 
-use crate::peers::mapping::{yade_beta, yade_wall_material};
+use crate::peers::deck_dir::{start_deck_dir, steps_for};
+use crate::peers::mapping::yade_wall_material;
 use crate::peers::scene::{write_packing_csv, PeerContact, PeerScene, Rolling};
-use crate::peers::stl::read_ascii_stl;
+use crate::peers::yade::{py_vec, unsupported, write_facets_and_beta};
 use crate::peers::{g, write_atomic, DeckFiles, DeckStart, Engine, PeerError};
 use crate::scene::BondModeSpec;
 
@@ -36,21 +37,6 @@ pub struct BodyProbe {
     pub clump_motion: Vec<(DVec3, DVec3)>,
     pub steps: u64,
     pub every: u64,
-}
-
-fn unsupported(feature: &str) -> PeerError {
-    PeerError::Unsupported {
-        engine: Engine::Yade,
-        feature: feature.to_string(),
-    }
-}
-
-fn py_vec(v: DVec3) -> String {
-    format!("({}, {}, {})", g(v.x), g(v.y), g(v.z))
-}
-
-fn steps_for(t: f64, dt: f64) -> u64 {
-    (t / dt).round().max(0.0) as u64
 }
 
 /// Writes the deck (discharge, or a probe).
@@ -142,22 +128,12 @@ pub fn write_deck(
                 g(m.poisson),
                 g(m.density)
             );
-            let _ = writeln!(
+            write_facets_and_beta(
                 w,
-                "# facet material: restores LIGGGHTS' wall stiffness (see yade_template.py)"
+                "facet material: restores LIGGGHTS' wall stiffness (see yade_template.py)",
+                (wall_e, wall_nu),
+                m.restitution,
             );
-            let _ = writeln!(
-                w,
-                "WALL_YOUNG = {}\nWALL_POISSON = {}",
-                g(wall_e),
-                g(wall_nu)
-            );
-            let _ = writeln!(
-                w,
-                "# restitution e = {}: betan = betas = sqrt(5/6)|ln e|/sqrt(ln^2 e + pi^2)",
-                g(m.restitution)
-            );
-            let _ = writeln!(w, "BETA = {}", g(yade_beta(m.restitution)));
         }
         (None, _) => {
             return Err(unsupported(
@@ -186,21 +162,7 @@ pub fn write_deck(
     );
     w.push_str("PACKING_FILE = 'packing.csv'\n");
 
-    std::fs::create_dir_all(dir).map_err(|e| PeerError::io(dir, e))?;
-    let mut files = vec![
-        SCRIPT.to_string(),
-        "deck.json".to_string(),
-        "packing.csv".to_string(),
-    ];
-    for (src, name) in [
-        (&scene.walls_stl, "walls.stl"),
-        (&scene.gate_stl, "gate.stl"),
-    ] {
-        read_ascii_stl(src)?;
-        let bytes = std::fs::read(src).map_err(|e| PeerError::io(src, e))?;
-        write_atomic(&dir.join(name), &bytes)?;
-        files.push(name.to_string());
-    }
+    let mut files = start_deck_dir(scene, dir, SCRIPT, &["packing.csv"])?;
     write_packing_csv(&dir.join("packing.csv"), pk)?;
     match &scene.bonds {
         Some(b) => {
