@@ -252,16 +252,20 @@ impl RowSource<'_> {
             let skin = 2.0 * a;
             if self.reuse && o < self.n_old && carry(o) {
                 let (s, e) = (old.row[o] as usize, old.row[o + 1] as usize);
-                out.cand.extend_from_slice(&old.cand[s..e]);
-                out.key.extend_from_slice(&old.key[s..e]);
-                out.depth.extend_from_slice(&old.depth[s..e]);
-                // the face regions from the centre now, as a fresh row has them: which
-                // contacts take the plane's formula must not depend on the row's age
-                let moved = p.distance(old.built_at[o]);
-                for (t, &depth) in old.cand[s..e].iter().zip(&old.depth[s..e]) {
-                    let m = &meshes[t.mesh as usize];
-                    let face = carried_face(m, t.tri as usize, *p, depth, moved, skin, self.slack);
-                    out.in_face.push(face);
+                // most rows are empty (the spheres away from the walls): nothing to copy
+                if s < e {
+                    out.cand.extend_from_slice(&old.cand[s..e]);
+                    out.key.extend_from_slice(&old.key[s..e]);
+                    out.depth.extend_from_slice(&old.depth[s..e]);
+                    // the face regions from the centre now, as a fresh row has them: which
+                    // contacts take the plane's formula must not depend on the row's age
+                    let moved = p.distance(old.built_at[o]);
+                    for (t, &depth) in old.cand[s..e].iter().zip(&old.depth[s..e]) {
+                        let m = &meshes[t.mesh as usize];
+                        let face =
+                            carried_face(m, t.tri as usize, *p, depth, moved, skin, self.slack);
+                        out.in_face.push(face);
+                    }
                 }
                 out.built_at.push(old.built_at[o]);
                 out.built_allow.push(old.built_allow[o]);
