@@ -91,11 +91,18 @@ fn solve_beta(law: NormalKind, e: f64, clamp: bool) -> f64 {
         return 0.0;
     }
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    while restitution_of(law, hi, clamp) > e && hi < 1e3 {
+    let mut bracketed = restitution_of(law, hi, clamp) <= e;
+    while !bracketed && hi < 1e3 {
         hi *= 2.0;
+        bracketed = restitution_of(law, hi, clamp) <= e;
     }
     for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
+        // e(lo) > e >= e(hi): once lo and hi are adjacent floats, mid is one of them and no
+        // later round changes either (each impact costs about 1 ms)
+        if bracketed && (mid == lo || mid == hi) {
+            break;
+        }
         if restitution_of(law, mid, clamp) > e {
             lo = mid;
         } else {
@@ -134,6 +141,33 @@ mod tests {
         for e in [0.2, 0.5, 0.95] {
             let b = beta_from_restitution(e);
             assert!((liggghts_restitution(b) - e).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_bisection_stops_early_with_the_same_bits() {
+        // all 60 rounds, as before the early stop
+        let full = |law, e: f64, clamp| {
+            let (mut lo, mut hi) = (0.0f64, 1.0f64);
+            while restitution_of(law, hi, clamp) > e && hi < 1e3 {
+                hi *= 2.0;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if restitution_of(law, mid, clamp) > e {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            -0.5 * (lo + hi)
+        };
+        for (law, e, clamp) in [
+            (NormalKind::HertzMindlin, 0.3, true),
+            (NormalKind::HertzMindlin, 0.05, false),
+            (NormalKind::Linear, 0.6, true),
+        ] {
+            assert_eq!(solve_beta(law, e, clamp).to_bits(), full(law, e, clamp).to_bits());
         }
     }
 
