@@ -409,6 +409,20 @@ impl<H: Copy + Default> PartialScan<'_, H> {
                 &extra.pairs[extra.start[i] as usize..extra.start[i + 1] as usize]
             };
             let keep_old = !self.moved[i];
+            if keep_old && fresh.is_empty() {
+                // most rows: a non-mover without new pairs keeps its old entries with
+                // non-movers, in their order (no merge)
+                for k in old {
+                    let oj = self.old_nbr[k] as usize;
+                    let j = self.new_of_old.map_or(oj as u32, |m| m[oj]);
+                    if j != u32::MAX && !self.moved_old[oj] {
+                        nbr.push(j);
+                        hist.push(self.old_hist[k]);
+                    }
+                }
+                row.push(nbr.len() as u32);
+                continue;
+            }
             let mut f = 0;
             for k in old {
                 let oj = self.old_nbr[k] as usize;
