@@ -167,7 +167,10 @@ mod tests {
             (NormalKind::HertzMindlin, 0.05, false),
             (NormalKind::Linear, 0.6, true),
         ] {
-            assert_eq!(solve_beta(law, e, clamp).to_bits(), full(law, e, clamp).to_bits());
+            assert_eq!(
+                solve_beta(law, e, clamp).to_bits(),
+                full(law, e, clamp).to_bits()
+            );
         }
     }
 
