@@ -32,10 +32,11 @@
 use super::avx512_pairs::{EqualSpheres, LawConsts};
 use super::force_pass::{PassInput, PassOutput};
 use super::pair_prefetch::PartnerPrefetch;
-use super::pair_sums;
+use super::pair_sums::{self, SumRecord};
 use crate::laws::hertz_mindlin::SQRT_5_6;
 use crate::laws::{PairProps, PropTable};
 use core::arch::x86_64::*;
+use glam::DVec3;
 
 /// Whether this CPU runs the kernel (AVX2).
 pub fn cpu_supports() -> bool {
@@ -155,6 +156,9 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     // in a large fill, the partners' data and the histories of the entries ahead (see
     // [`PartnerPrefetch`])
     let prefetch = PartnerPrefetch::new(inp, out);
+    // the sums go to records of force and torque (see [`SumRecord`]), written back at the end
+    let mut sums = core::mem::take(out.pair_sums);
+    pair_sums::body_records(inp, out, &mut sums);
     let mut k = first;
     while k < last {
         prefetch.partners::<LANES>(nbr, k);
@@ -186,12 +190,18 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
             scan_vector::<EQUAL>(&mut q, inp, eq, pos, hist, k - hist_base, m, ia, ja);
         }
         if q.len >= QUEUE {
-            evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
+            evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(
+                &q, &single, eq, props, inp, hist, &mut sums, out, hi,
+            );
             q.len = 0;
         }
         k += LANES;
     }
-    evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(&q, &single, eq, props, inp, hist, out, hi);
+    evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(
+        &q, &single, eq, props, inp, hist, &mut sums, out, hi,
+    );
+    pair_sums::write_back(&sums, out);
+    *out.pair_sums = sums;
 }
 
 /// One vector of list entries of the scan: list entries `k_rel..k_rel + m` from the pass's
@@ -269,8 +279,13 @@ unsafe fn scan_vector<const EQUAL: bool>(
     q.len += touch.count_ones() as usize;
 }
 
-/// Forces and torques of one vector of contacts.
-type Lanes = pair_sums::Lanes<LANES>;
+/// The force on i (N) and the torques on i and j (N m) of one vector of contacts, x, y and z
+/// each in a vector.
+struct Results {
+    f: [__m256d; 3],
+    ti: [__m256d; 3],
+    tj: [__m256d; 3],
+}
 
 #[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2")]
@@ -281,12 +296,13 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
+    sums: &mut [SumRecord],
     out: &mut PassOutput<'_>,
     hi: usize,
 ) {
-    let (mut a, mut b) = (Lanes::new(), Lanes::new());
     assert!(
-        pair_sums::sums_in_range::<SPILL>(&q.i[..q.len], &q.j[..q.len], out, hi),
+        pair_sums::sums_in_range::<SPILL>(&q.i[..q.len], &q.j[..q.len], out, hi)
+            && sums.len() == out.force.len(),
         "a queued pair outside the pass's particles and spill"
     );
     // two vectors per round: their square-root and division chains are independent, so the
@@ -294,26 +310,82 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
-        contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist, &mut a);
+        let a = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist);
         let m2 = (q.len - c - m).min(LANES);
-        if m2 > 0 {
-            contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(
-                q,
-                c + LANES,
-                m2,
-                single,
-                eq,
-                props,
-                inp,
-                hist,
-                &mut b,
-            );
-        }
-        // SAFETY: checked above for the whole queue
-        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c..], &q.j[c..], m, &a, out, hi);
         let c2 = c + LANES;
-        pair_sums::add_lanes::<SPILL, LANES>(&q.i[c2..], &q.j[c2..], m2, &b, out, hi);
+        // SAFETY (the sums): checked above for the whole queue
+        if m2 > 0 {
+            let b =
+                contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c2, m2, single, eq, props, inp, hist);
+            add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+            add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
+        } else {
+            add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+        }
         c += 2 * LANES;
+    }
+}
+
+/// The rows (x, y, z, +0.0) of the four lanes of `s` (x, y and z each in a vector).
+#[inline(always)]
+unsafe fn rows4(s: &[__m256d; 3]) -> [__m256d; 4] {
+    let zero = _mm256_setzero_pd();
+    let xy02 = _mm256_unpacklo_pd(s[0], s[1]); // x0 y0 x2 y2
+    let xy13 = _mm256_unpackhi_pd(s[0], s[1]); // x1 y1 x3 y3
+    let z02 = _mm256_unpacklo_pd(s[2], zero); // z0 0 z2 0
+    let z13 = _mm256_unpackhi_pd(s[2], zero); // z1 0 z3 0
+    [
+        _mm256_permute2f128_pd::<0x20>(xy02, z02), // x0 y0 z0 0
+        _mm256_permute2f128_pd::<0x20>(xy13, z13),
+        _mm256_permute2f128_pd::<0x31>(xy02, z02),
+        _mm256_permute2f128_pd::<0x31>(xy13, z13),
+    ]
+}
+
+/// Adds the results of the first `m` contacts of `r`, between particles `i[l]` and `j[l]`, in
+/// lane order, as [`pair_sums::add_lanes`] adds them: `f` to i and `-f` to j, `ti` to i and
+/// `tj` to j; to the records `sums` of the pass's particles, and with `SPILL` to the spill
+/// beyond the pass where `j >= hi`.
+///
+/// # Safety
+/// The CPU must have AVX2; [`pair_sums::sums_in_range`] must hold for `i[..m]`, `j[..m]`,
+/// `out` and `hi`, and `sums` must hold a record per particle of the pass.
+#[inline(always)]
+unsafe fn add_sums<const SPILL: bool>(
+    i: &[i32],
+    j: &[i32],
+    m: usize,
+    r: &Results,
+    sums: &mut [SumRecord],
+    out: &mut PassOutput<'_>,
+    hi: usize,
+) {
+    let (f, ti, tj) = (rows4(&r.f), rows4(&r.ti), rows4(&r.tj));
+    let (lo, base) = (out.lo, sums.as_mut_ptr());
+    let add_to = |p: *mut f64, v: __m256d| _mm256_store_pd(p, add(_mm256_load_pd(p), v));
+    for l in 0..LANES {
+        if l >= m {
+            break;
+        }
+        let i = *i.get_unchecked(l) as usize;
+        let j = *j.get_unchecked(l) as usize;
+        let si = base.add(i - lo);
+        add_to((*si).f.as_mut_ptr(), f[l]);
+        add_to((*si).t.as_mut_ptr(), ti[l]);
+        if SPILL && j >= hi {
+            let (mut fl, mut tl) = ([0.0; LANES], [0.0; LANES]);
+            _mm256_storeu_pd(fl.as_mut_ptr(), f[l]);
+            _mm256_storeu_pd(tl.as_mut_ptr(), tj[l]);
+            let s = j - hi;
+            *out.spill_force.get_unchecked_mut(s) -= DVec3::new(fl[0], fl[1], fl[2]);
+            *out.spill_torque.get_unchecked_mut(s) += DVec3::new(tl[0], tl[1], tl[2]);
+            out.spill_used = out.spill_used.max(s + 1);
+        } else {
+            let sj = base.add(j - lo);
+            let fj = (*sj).f.as_mut_ptr();
+            _mm256_store_pd(fj, sub(_mm256_load_pd(fj), f[l]));
+            add_to((*sj).t.as_mut_ptr(), tj[l]);
+        }
     }
 }
 
@@ -460,8 +532,7 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
-    lanes: &mut Lanes,
-) {
+) -> Results {
     // lanes from m on take the queue's later slots: earlier entries or the initial zeros, valid
     // indices whose results are dropped
     let four = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] {
@@ -551,10 +622,10 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
     let (force, torque_i, torque_j, s) =
         hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, _mm256_set1_pd(inp.dt));
     store3(m, &ka, hist, s);
-    for a in 0..3 {
-        _mm256_storeu_pd(lanes.f[a].as_mut_ptr(), force[a]);
-        _mm256_storeu_pd(lanes.ti[a].as_mut_ptr(), torque_i[a]);
-        _mm256_storeu_pd(lanes.tj[a].as_mut_ptr(), torque_j[a]);
+    Results {
+        f: force,
+        ti: torque_i,
+        tj: torque_j,
     }
 }
 

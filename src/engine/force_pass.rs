@@ -9,6 +9,7 @@
 //! order than a one-thread run's: the two agree to round-off per step and statistically over a
 //! run, not bit for bit.
 
+use super::pair_sums::SumRecord;
 use super::walls::{WallGeom, WallPass};
 use crate::laws::{ContactKinematics, ContactLaw, HistOf, PropTable};
 use glam::DVec3;
@@ -59,6 +60,9 @@ pub struct PassOutput<'a> {
     pub spill_used: usize,
     /// Scratch of the vector wall law (kept between passes: no allocation per step).
     pub wall_queue: &'a mut WallQueue,
+    /// Scratch of the AVX2 pair kernel's sums, one record per particle of the range (kept
+    /// between passes).
+    pub pair_sums: &'a mut Vec<SumRecord>,
 }
 
 /// The wall contacts of a pass range waiting for the vector law, in contact order (one
@@ -121,16 +125,10 @@ pub fn run_pass<M: ContactLaw, const SPILL: bool>(
     let lo = out.lo;
     let hi = lo + out.force.len();
     let dt = inp.dt;
-    // zipped slices: indexed through `out`, each store reloaded the slices' pointers and
-    // lengths (the compiler could not tell the stores from them)
-    let body = out.force.iter_mut().zip(out.torque.iter_mut());
-    for ((f, t), &m) in body.zip(&inp.mass[lo..hi]) {
-        *f = inp.gravity * m;
-        *t = DVec3::ZERO;
-    }
-    // particle–particle
+    // body forces and particle–particle (a vector kernel sets the body forces itself)
     let vector = (inp.vector || inp.avx2) && vector_pairs::<M, SPILL>(props, inp, &mut rows, out);
     if !vector {
+        body_forces(inp, out);
         scalar_pairs::<M, SPILL>(law, props, inp, rows, out);
     }
     // particle–wall
@@ -256,8 +254,23 @@ fn scalar_pairs<M: ContactLaw, const SPILL: bool>(
     }
 }
 
-/// The pair contacts with the AVX-512 kernel (`inp.vector`) or else the AVX2 one when it
-/// implements `M`; false (nothing done) when it does not.
+/// The body forces of `out`'s particles: F = m g (N), no torque; the first term of each
+/// particle's sums.
+#[inline(always)]
+pub(super) fn body_forces(inp: &PassInput<'_>, out: &mut PassOutput<'_>) {
+    let lo = out.lo;
+    // zipped slices: indexed through `out`, each store reloaded the slices' pointers and
+    // lengths (the compiler could not tell the stores from them)
+    let body = out.force.iter_mut().zip(out.torque.iter_mut());
+    for ((f, t), &m) in body.zip(&inp.mass[lo..]) {
+        *f = inp.gravity * m;
+        *t = DVec3::ZERO;
+    }
+}
+
+/// The body forces and the pair contacts with the AVX-512 kernel (`inp.vector`) or else the
+/// AVX2 one (which sets the body forces itself) when it implements `M`; false (nothing done)
+/// when it does not.
 #[inline(always)]
 fn vector_pairs<M: ContactLaw, const SPILL: bool>(
     props: &PropTable,
@@ -283,6 +296,9 @@ fn vector_pairs<M: ContactLaw, const SPILL: bool>(
         // `rows` for the duration of the call.
         let (row, nbr, owner) = (rows.row, rows.nbr, rows.owner);
         use super::{avx2_pairs as avx2, avx512_pairs as avx512};
+        if inp.vector && M::VECTOR_HERTZ.is_some() {
+            body_forces(inp, out);
+        }
         match (M::VECTOR_HERTZ, inp.vector) {
             (Some(true), true) => unsafe {
                 avx512::hertz_history_pairs::<true, SPILL>(props, inp, row, nbr, owner, hist, out)

@@ -1,9 +1,12 @@
 //! How the vector pair kernels ([`super::avx2_pairs`], [`super::avx512_pairs`]) hand their
 //! contacts' forces and torques to the particles: one vector's results go through a small
 //! record on the stack and are added one contact at a time in queue order, which is the
-//! scalar loop's order, so that the sums, and with them the bits, are the scalar loop's.
+//! scalar loop's order, so that the sums, and with them the bits, are the scalar loop's. The
+//! AVX2 kernel adds them, in the same order, to a [`SumRecord`] per particle instead: two
+//! vector additions per particle and contact instead of six scalar ones (+3–4% on the
+//! discharge in alternation, `reports/performance.md`).
 
-use super::force_pass::PassOutput;
+use super::force_pass::{PassInput, PassOutput};
 use glam::DVec3;
 
 /// The force on i (N) and the torques on i and j (N m) of one vector of `L` contacts, by
@@ -77,5 +80,53 @@ pub(super) unsafe fn add_lanes<const SPILL: bool, const L: usize>(
             *out.force.get_unchecked_mut(j - lo) -= f;
             *out.torque.get_unchecked_mut(j - lo) += tj;
         }
+    }
+}
+
+/// One particle's force (N) and torque (N m) as the AVX2 pair kernel sums them: each a
+/// 32-byte vector (x, y, z, and a fourth lane kept at +0.0), the two in one cache line, so that
+/// a contact adds to a particle with two vector additions instead of six scalar ones. Each
+/// lane is added to as the scalar loop adds to that component, in the same order: the sums'
+/// bits are the scalar loop's.
+#[repr(C, align(64))]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SumRecord {
+    pub f: [f64; 4],
+    pub t: [f64; 4],
+}
+
+impl SumRecord {
+    /// The record of a particle whose sums so far are `force` and `torque`.
+    #[inline(always)]
+    pub fn of(force: DVec3, torque: DVec3) -> Self {
+        SumRecord {
+            f: [force.x, force.y, force.z, 0.0],
+            t: [torque.x, torque.y, torque.z, 0.0],
+        }
+    }
+}
+
+/// Fills `records` with the body forces of `out`'s particles (one record per particle of its
+/// range), as [`super::force_pass::body_forces`] computes them, for a kernel that adds to the
+/// records instead of `out`.
+pub(super) fn body_records(
+    inp: &PassInput<'_>,
+    out: &PassOutput<'_>,
+    records: &mut Vec<SumRecord>,
+) {
+    records.clear();
+    let mass = &inp.mass[out.lo..out.lo + out.force.len()];
+    records.extend(
+        mass.iter()
+            .map(|&m| SumRecord::of(inp.gravity * m, DVec3::ZERO)),
+    );
+}
+
+/// Writes the sums of `records` to `out`'s particles.
+pub(super) fn write_back(records: &[SumRecord], out: &mut PassOutput<'_>) {
+    let sums = out.force.iter_mut().zip(out.torque.iter_mut());
+    for ((f, t), r) in sums.zip(records) {
+        *f = DVec3::new(r.f[0], r.f[1], r.f[2]);
+        *t = DVec3::new(r.t[0], r.t[1], r.t[2]);
     }
 }

@@ -25,6 +25,7 @@ use super::force_pass::{
 };
 use super::kernel::{KernelChoice, PairKernel};
 use super::neighbour::{BothFilters, NeighbourList};
+use super::pair_sums::SumRecord;
 use super::particles::{Particles, Sphere};
 use super::team::Team;
 use super::walls::WallSet;
@@ -121,6 +122,7 @@ pub struct World<M: ContactLaw> {
     spill_len: usize,
     spill_key: (u64, usize),
     wall_queues: [WallQueue; 2],
+    pair_sums: [Vec<SumRecord>; 2],
     contacts_prefix: Vec<u32>,
     kernel: PairKernel,
 }
@@ -269,6 +271,7 @@ impl<M: ContactLaw> World<M> {
             spill_len: 0,
             spill_key: (u64::MAX, 0),
             wall_queues: Default::default(),
+            pair_sums: Default::default(),
             contacts_prefix: Vec::new(),
             kernel: PairKernel::best_for::<M>(),
         };
@@ -647,6 +650,7 @@ impl<M: ContactLaw> World<M> {
                     spill_torque: &mut [],
                     spill_used: 0,
                     wall_queue: &mut self.wall_queues[0],
+                    pair_sums: &mut self.pair_sums[0],
                 };
                 let rows = PassRows {
                     row: &nl.row,
@@ -680,6 +684,7 @@ impl<M: ContactLaw> World<M> {
                 let props = &self.props;
                 let (row, nbr, owner) = (&nl.row[..], &nl.nbr[..], &nl.owner[..]);
                 let [queue_a, queue_b] = &mut self.wall_queues;
+                let [sums_a, sums_b] = &mut self.pair_sums;
                 let mut out_a = PassOutput {
                     lo: 0,
                     force: fa,
@@ -688,6 +693,7 @@ impl<M: ContactLaw> World<M> {
                     spill_torque: &mut self.spill_torque,
                     spill_used: 0,
                     wall_queue: queue_a,
+                    pair_sums: sums_a,
                 };
                 let mut out_b = PassOutput {
                     lo: m,
@@ -697,6 +703,7 @@ impl<M: ContactLaw> World<M> {
                     spill_torque: &mut [],
                     spill_used: 0,
                     wall_queue: queue_b,
+                    pair_sums: sums_b,
                 };
                 let (inp, geom) = (&inp, &geom);
                 team.join(
