@@ -200,7 +200,7 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
     evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(
         &q, &single, eq, props, inp, hist, &mut sums, out, hi,
     );
-    pair_sums::write_back(&sums, out);
+    write_back(&sums, out);
     *out.pair_sums = sums;
 }
 
@@ -324,6 +324,32 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
         }
         c += 2 * LANES;
     }
+}
+
+/// Writes the sums of `records` to `out`'s particles: each record's force and torque as one
+/// 32-byte store each, whose fourth lane the next particle's stores overwrite (they go in
+/// increasing order), the last particle's by components.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+unsafe fn write_back(records: &[SumRecord], out: &mut PassOutput<'_>) {
+    let n = records.len().min(out.force.len()).min(out.torque.len());
+    let Some(last) = n.checked_sub(1) else {
+        return;
+    };
+    let (f, t) = (
+        out.force.as_mut_ptr() as *mut f64,
+        out.torque.as_mut_ptr() as *mut f64,
+    );
+    for (k, r) in records[..last].iter().enumerate() {
+        // SAFETY: k + 1 < n, so the four f64 from 3 k lie within the slices
+        _mm256_storeu_pd(f.add(3 * k), _mm256_load_pd(r.f.as_ptr()));
+        _mm256_storeu_pd(t.add(3 * k), _mm256_load_pd(r.t.as_ptr()));
+    }
+    let r = &records[last];
+    out.force[last] = DVec3::new(r.f[0], r.f[1], r.f[2]);
+    out.torque[last] = DVec3::new(r.t[0], r.t[1], r.t[2]);
 }
 
 /// The rows (x, y, z, +0.0) of the four lanes of `s` (x, y and z each in a vector).

@@ -121,12 +121,3 @@ pub(super) fn body_records(
             .map(|&m| SumRecord::of(inp.gravity * m, DVec3::ZERO)),
     );
 }
-
-/// Writes the sums of `records` to `out`'s particles.
-pub(super) fn write_back(records: &[SumRecord], out: &mut PassOutput<'_>) {
-    let sums = out.force.iter_mut().zip(out.torque.iter_mut());
-    for ((f, t), r) in sums.zip(records) {
-        *f = DVec3::new(r.f[0], r.f[1], r.f[2]);
-        *t = DVec3::new(r.t[0], r.t[1], r.t[2]);
-    }
-}
