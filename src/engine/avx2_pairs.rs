@@ -44,7 +44,7 @@ pub fn cpu_supports() -> bool {
 }
 
 pub(super) const LANES: usize = 4;
-/// Touching pairs queued before they are evaluated (a multiple of 2 vectors).
+/// Touching pairs queued before they are evaluated.
 const QUEUE: usize = 64;
 /// Room for one more vector of entries past a full queue (and for a second vector's reads).
 const QUEUE_CAP: usize = QUEUE + 2 * LANES;
@@ -305,24 +305,36 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
             && sums.len() == out.force.len(),
         "a queued pair outside the pass's particles and spill"
     );
-    // two vectors per round: their square-root and division chains are independent, so the
-    // core overlaps them; the forces are still added in queue order
+    // three vectors per round: their square-root and division chains are independent, so the
+    // core overlaps them; the forces are still added in queue order (written out: a loop over
+    // an array of results was slower than two vectors per round)
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
         let a = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist);
-        let m2 = (q.len - c - m).min(LANES);
         let c2 = c + LANES;
+        let m2 = q.len.saturating_sub(c2).min(LANES);
+        let c3 = c2 + LANES;
+        let m3 = q.len.saturating_sub(c3).min(LANES);
         // SAFETY (the sums): checked above for the whole queue
         if m2 > 0 {
             let b =
                 contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c2, m2, single, eq, props, inp, hist);
-            add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
-            add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
+            if m3 > 0 {
+                let d = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(
+                    q, c3, m3, single, eq, props, inp, hist,
+                );
+                add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+                add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
+                add_sums::<SPILL>(&q.i[c3..], &q.j[c3..], m3, &d, sums, out, hi);
+            } else {
+                add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+                add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
+            }
         } else {
             add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
         }
-        c += 2 * LANES;
+        c += 3 * LANES;
     }
 }
 
