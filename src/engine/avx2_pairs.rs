@@ -91,8 +91,10 @@ const fn compress_table(wide: bool) -> [[i32; 8]; 16] {
     t
 }
 
-/// The pair contacts of rows `out.lo..out.lo + out.force.len()`, exactly as the scalar pair
-/// loop of [`super::force_pass::run_pass`] computes them. `owner[k]` is the row of entry `k`;
+/// The body forces (m g, no torque) and the pair contacts of rows `out.lo..out.lo +
+/// out.force.len()`, exactly as the body loop and the scalar pair loop of
+/// [`super::force_pass::run_pass`] compute them: it sets the force and torque of every particle
+/// of the range (whatever they held) and adds to the spill. `owner[k]` is the row of entry `k`;
 /// `hist` points at the history of list entry `row[lo]`, three f64 (the tangential
 /// displacement, m) per entry.
 ///
