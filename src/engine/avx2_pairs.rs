@@ -416,10 +416,11 @@ unsafe fn add_sums<const SPILL: bool>(
             let (mut fl, mut tl) = ([0.0; LANES], [0.0; LANES]);
             _mm256_storeu_pd(fl.as_mut_ptr(), f[l]);
             _mm256_storeu_pd(tl.as_mut_ptr(), tj[l]);
-            let s = j - hi;
-            *out.spill_force.get_unchecked_mut(s) -= DVec3::new(fl[0], fl[1], fl[2]);
-            *out.spill_torque.get_unchecked_mut(s) += DVec3::new(tl[0], tl[1], tl[2]);
-            out.spill_used = out.spill_used.max(s + 1);
+            let (f, tj) = (
+                DVec3::new(fl[0], fl[1], fl[2]),
+                DVec3::new(tl[0], tl[1], tl[2]),
+            );
+            pair_sums::add_to_spill(out, j - hi, f, tj);
         } else {
             let sj = base.add(j - lo);
             let fj = (*sj).f.as_mut_ptr();

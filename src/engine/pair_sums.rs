@@ -3,7 +3,7 @@
 //! record on the stack and are added one contact at a time in queue order, which is the
 //! scalar loop's order, so that the sums, and with them the bits, are the scalar loop's. The
 //! AVX2 kernel adds them, in the same order, to a [`SumRecord`] per particle instead: two
-//! vector additions per particle and contact instead of six scalar ones (+3–4% on the
+//! vector additions per particle and contact instead of six scalar ones (+2–8% on the
 //! discharge in alternation, `reports/performance.md`).
 
 use super::force_pass::{PassInput, PassOutput};
@@ -72,15 +72,23 @@ pub(super) unsafe fn add_lanes<const SPILL: bool, const L: usize>(
         *out.force.get_unchecked_mut(i - lo) += f;
         *out.torque.get_unchecked_mut(i - lo) += ti;
         if SPILL && j >= hi {
-            let s = j - hi;
-            *out.spill_force.get_unchecked_mut(s) -= f;
-            *out.spill_torque.get_unchecked_mut(s) += tj;
-            out.spill_used = out.spill_used.max(s + 1);
+            add_to_spill(out, j - hi, f, tj);
         } else {
             *out.force.get_unchecked_mut(j - lo) -= f;
             *out.torque.get_unchecked_mut(j - lo) += tj;
         }
     }
+}
+
+/// Adds a contact's `-f` and `tj` to spill slot `s` (particle `hi + s`, beyond the pass).
+///
+/// # Safety
+/// `s` must index `out`'s spill buffers ([`sums_in_range`] checks it for a queue).
+#[inline(always)]
+pub(super) unsafe fn add_to_spill(out: &mut PassOutput<'_>, s: usize, f: DVec3, tj: DVec3) {
+    *out.spill_force.get_unchecked_mut(s) -= f;
+    *out.spill_torque.get_unchecked_mut(s) += tj;
+    out.spill_used = out.spill_used.max(s + 1);
 }
 
 /// One particle's force (N) and torque (N m) as the AVX2 pair kernel sums them: each a
