@@ -25,10 +25,13 @@
 //! and four rows are transposed into x, y and z vectors (no gathers for vector quantities); the
 //! touching entries are compressed by a permutation from a 16-entry table (AVX2 has no
 //! compress); the histories of the four entries, contiguous, are cleared for the entries that
-//! do not touch by clearing the bits of three whole vectors.
+//! do not touch by clearing the bits of three whole vectors; the law runs on two vectors of
+//! queued contacts in lockstep ([`super::avx2_wide`]), so that their chains of square roots
+//! overlap.
 
 #![cfg(target_arch = "x86_64")]
 
+use super::avx2_wide::{abs, add3, blend3, cross, dot, neg, scale3, sub3, unzip3, zip3, Wide};
 use super::avx512_pairs::{EqualSpheres, LawConsts};
 use super::force_pass::{PassInput, PassOutput};
 use super::pair_prefetch::PartnerPrefetch;
@@ -307,36 +310,25 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
             && sums.len() == out.force.len(),
         "a queued pair outside the pass's particles and spill"
     );
-    // three vectors per round: their square-root and division chains are independent, so the
-    // core overlaps them; the forces are still added in queue order (written out: a loop over
-    // an array of results was slower than two vectors per round)
+    // two vectors per round, their laws in lockstep (see [`contact_lanes2`]), the forces
+    // still added in queue order; measured against three vectors per round one after the
+    // other: +5–9% on the discharge, 0–5% on the settle (two pairs per round: +8%, -2%)
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);
-        let a = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist);
         let c2 = c + LANES;
         let m2 = q.len.saturating_sub(c2).min(LANES);
-        let c3 = c2 + LANES;
-        let m3 = q.len.saturating_sub(c3).min(LANES);
         // SAFETY (the sums): checked above for the whole queue
-        if m2 > 0 {
-            let b =
-                contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c2, m2, single, eq, props, inp, hist);
-            if m3 > 0 {
-                let d = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(
-                    q, c3, m3, single, eq, props, inp, hist,
-                );
-                add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
-                add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
-                add_sums::<SPILL>(&q.i[c3..], &q.j[c3..], m3, &d, sums, out, hi);
-            } else {
-                add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
-                add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
-            }
-        } else {
+        if m2 == 0 {
+            let a = contact_lanes::<KEEP_ATTRACTIVE, EQUAL>(q, c, m, single, eq, props, inp, hist);
             add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+        } else {
+            let (a, b) =
+                contact_lanes2::<KEEP_ATTRACTIVE, EQUAL>(q, c, m2, single, eq, props, inp, hist);
+            add_sums::<SPILL>(&q.i[c..], &q.j[c..], m, &a, sums, out, hi);
+            add_sums::<SPILL>(&q.i[c2..], &q.j[c2..], m2, &b, sums, out, hi);
         }
-        c += 3 * LANES;
+        c += 2 * LANES;
     }
 }
 
@@ -485,18 +477,6 @@ unsafe fn store3(m: usize, idx: &[i32; LANES], v: *mut f64, s: [__m256d; 3]) {
     }
 }
 
-/// -a by flipping the sign bit, as scalar negation does.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn neg(a: __m256d) -> __m256d {
-    _mm256_xor_pd(a, _mm256_set1_pd(-0.0))
-}
-/// |a| by clearing the sign bit, as `f64::abs` does.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn abs(a: __m256d) -> __m256d {
-    _mm256_andnot_pd(_mm256_set1_pd(-0.0), a)
-}
 #[inline]
 #[target_feature(enable = "avx2")]
 fn add(a: __m256d, b: __m256d) -> __m256d {
@@ -512,77 +492,68 @@ fn sub(a: __m256d, b: __m256d) -> __m256d {
 fn mul(a: __m256d, b: __m256d) -> __m256d {
     _mm256_mul_pd(a, b)
 }
-#[inline]
-#[target_feature(enable = "avx2")]
-fn div(a: __m256d, b: __m256d) -> __m256d {
-    _mm256_div_pd(a, b)
-}
-/// (a·b) evaluated as glam does: (a_x b_x + a_y b_y) + a_z b_z.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn dot(a: &[__m256d; 3], b: &[__m256d; 3]) -> __m256d {
-    add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
-}
-/// a × b as glam: (a_y b_z - b_y a_z, a_z b_x - b_z a_x, a_x b_y - b_x a_y).
-#[inline]
-#[target_feature(enable = "avx2")]
-fn cross(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
-    [
-        sub(mul(a[1], b[2]), mul(b[1], a[2])),
-        sub(mul(a[2], b[0]), mul(b[2], a[0])),
-        sub(mul(a[0], b[1]), mul(b[0], a[1])),
-    ]
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn scale3(a: &[__m256d; 3], s: __m256d) -> [__m256d; 3] {
-    [mul(a[0], s), mul(a[1], s), mul(a[2], s)]
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn sub3(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
-    [sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])]
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn add3(a: &[__m256d; 3], b: &[__m256d; 3]) -> [__m256d; 3] {
-    [add(a[0], b[0]), add(a[1], b[1]), add(a[2], b[2])]
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn blend3(a: &[__m256d; 3], b: &[__m256d; 3], take_b: __m256d) -> [__m256d; 3] {
-    [
-        _mm256_blendv_pd(a[0], b[0], take_b),
-        _mm256_blendv_pd(a[1], b[1], take_b),
-        _mm256_blendv_pd(a[2], b[2], take_b),
-    ]
+
+/// What the law reads of one vector of queued contacts, before the kinematics: the separations
+/// `d` = x_i - x_j (m), radii (m), masses (kg), relative velocity (m/s), spins (rad/s), the
+/// pair constants (as [`hertz_history_law`] takes them) and the histories (m).
+#[derive(Clone, Copy)]
+struct Inputs<T = __m256d> {
+    d: [T; 3],
+    ri: T,
+    rj: T,
+    mi: T,
+    mj: T,
+    v_rel: [T; 3],
+    wi: [T; 3],
+    wj: [T; 3],
+    k: [T; 6],
+    xi0: [T; 3],
 }
 
-/// One vector of queued contacts `c..c + m` (lanes from `m` on are computed and dropped): the
-/// scalar kinematics of `run_pass`, then [`crate::laws::ContactLaw::contact`] with
-/// `HertzMindlin` and `TotalHistory`, operation for operation.
-#[allow(clippy::too_many_arguments)]
+impl Inputs {
+    /// The inputs of two vectors, side by side.
+    #[inline(always)]
+    fn zip(a: &Self, b: &Self) -> Inputs<[__m256d; 2]> {
+        let one = |x: __m256d, y: __m256d| [x, y];
+        Inputs {
+            d: zip3(a.d, b.d),
+            ri: one(a.ri, b.ri),
+            rj: one(a.rj, b.rj),
+            mi: one(a.mi, b.mi),
+            mj: one(a.mj, b.mj),
+            v_rel: zip3(a.v_rel, b.v_rel),
+            wi: zip3(a.wi, b.wi),
+            wj: zip3(a.wj, b.wj),
+            k: [0, 1, 2, 3, 4, 5].map(|c| [a.k[c], b.k[c]]),
+            xi0: zip3(a.xi0, b.xi0),
+        }
+    }
+}
+
+/// The inputs of queued contacts `c..c + 4` and their list entries (lanes past the queue's
+/// length take its later slots: earlier entries or the initial zeros, valid indices whose
+/// results are dropped).
+///
+/// # Safety
+/// The CPU must support AVX2; as [`hertz_history_pairs`] for the indices and `hist`; `c + 4`
+/// at most the queue's capacity.
 #[inline]
 #[target_feature(enable = "avx2")]
-unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
+unsafe fn inputs<const EQUAL: bool>(
     q: &Queue,
     c: usize,
-    m: usize,
     single: &[__m256d; 6],
     eq: &EqualSpheres<__m256d>,
     props: &PropTable,
     inp: &PassInput<'_>,
     hist: *mut f64,
-) -> Results {
-    // lanes from m on take the queue's later slots: earlier entries or the initial zeros, valid
-    // indices whose results are dropped
+) -> (Inputs, [i32; LANES]) {
     let four = |a: &[i32; QUEUE_CAP]| -> [i32; LANES] {
         let mut v = [0; LANES];
         v.copy_from_slice(&a[c..c + LANES]);
         v
     };
     let (ia, ja, ka) = (four(&q.i), four(&q.j), four(&q.k));
-
     let (ri, rj, mi, mj) = if EQUAL {
         (eq.r, eq.r, eq.m, eq.m)
     } else {
@@ -593,37 +564,18 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
             gather(&ja, inp.mass.as_ptr()),
         )
     };
-
-    // kinematics (force_pass::run_pass); d = x_i - x_j as the scan computed it (lanes past m
-    // hold stale queue values: computed and dropped)
+    // d = x_i - x_j as the scan computed it
     let d = [
         _mm256_loadu_pd(q.d[0].as_ptr().add(c)),
         _mm256_loadu_pd(q.d[1].as_ptr().add(c)),
         _mm256_loadu_pd(q.d[2].as_ptr().add(c)),
     ];
-    let rs = add(ri, rj);
-    let dist = _mm256_sqrt_pd(dot(&d, &d));
-    let delta = sub(rs, dist);
-    let inv_dist = div(_mm256_set1_pd(1.0), dist);
-    let n = scale3(&d, inv_dist);
-    let (r_eff, m_eff) = if EQUAL {
-        (eq.r_eff, eq.m_eff)
-    } else {
-        (div(mul(ri, rj), rs), div(mul(mi, mj), add(mi, mj)))
-    };
     let (vel, omega) = (
         inp.vel.as_ptr() as *const f64,
         inp.omega.as_ptr() as *const f64,
     );
-    let vi = load3(&ia, vel);
-    let vj = load3(&ja, vel);
-    let v_rel = sub3(&vi, &vj);
-    let half = _mm256_set1_pd(0.5);
-    let c_i = sub(ri, mul(half, delta));
-    let c_j = sub(rj, mul(half, delta));
-    let wi = load3(&ia, omega);
-    let wj = load3(&ja, omega);
-
+    let v_rel = sub3(&load3(&ia, vel), &load3(&ja, vel));
+    let (wi, wj) = (load3(&ia, omega), load3(&ja, omega));
     // pair constants
     let k = if EQUAL || props.n_materials() == 1 {
         *single
@@ -649,46 +601,144 @@ unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
         ]
     };
     let xi0 = load3(&ka, hist);
+    let inputs = Inputs {
+        d,
+        ri,
+        rj,
+        mi,
+        mj,
+        v_rel,
+        wi,
+        wj,
+        k,
+        xi0,
+    };
+    (inputs, ka)
+}
+
+/// The scalar kinematics of `run_pass` and the law ([`hertz_history_law`]) on one vector of
+/// contacts or two in lockstep ([`Wide`]); `eq` broadcast to `T` where `EQUAL`. The force on
+/// i, the torques on i and j and the new histories.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[inline(always)]
+unsafe fn kinematics_and_law<const KEEP_ATTRACTIVE: bool, const EQUAL: bool, T: Wide>(
+    c: &Inputs<T>,
+    eq: &EqualSpheres<__m256d>,
+    dt: T,
+) -> ([T; 3], [T; 3], [T; 3], [T; 3]) {
+    let Inputs {
+        d, ri, rj, mi, mj, ..
+    } = *c;
+    let rs = ri.add(rj);
+    let dist = dot(&d, &d).sqrt();
+    let delta = rs.sub(dist);
+    let inv_dist = T::splat(_mm256_set1_pd(1.0)).div(dist);
+    let n = scale3(&d, inv_dist);
+    let (r_eff, m_eff) = if EQUAL {
+        (T::splat(eq.r_eff), T::splat(eq.m_eff))
+    } else {
+        (ri.mul(rj).div(rs), mi.mul(mj).div(mi.add(mj)))
+    };
+    let half = T::splat(_mm256_set1_pd(0.5));
     let kin = Kinematics {
         n,
         delta,
         r_eff,
         m_eff,
-        v_rel,
-        c_i,
-        c_j,
-        wi,
-        wj,
+        v_rel: c.v_rel,
+        c_i: ri.sub(half.mul(delta)),
+        c_j: rj.sub(half.mul(delta)),
+        wi: c.wi,
+        wj: c.wj,
     };
-    let (force, torque_i, torque_j, s) =
-        hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, _mm256_set1_pd(inp.dt));
-    store3(m, &ka, hist, s);
-    Results {
-        f: force,
-        ti: torque_i,
-        tj: torque_j,
-    }
+    hertz_history_law::<KEEP_ATTRACTIVE, T>(&kin, &c.k, c.xi0, dt)
 }
 
-/// The contact kinematics of one vector of contacts, in the scalar
-/// [`crate::laws::ContactKinematics`]'s terms.
+/// One vector of queued contacts `c..c + m` (lanes from `m` on are computed and dropped): the
+/// scalar kinematics of `run_pass`, then [`crate::laws::ContactLaw::contact`] with
+/// `HertzMindlin` and `TotalHistory`, operation for operation; the new histories stored.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn contact_lanes<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
+    q: &Queue,
+    c: usize,
+    m: usize,
+    single: &[__m256d; 6],
+    eq: &EqualSpheres<__m256d>,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+) -> Results {
+    let (a, ka) = inputs::<EQUAL>(q, c, single, eq, props, inp, hist);
+    let dt = _mm256_set1_pd(inp.dt);
+    let (f, ti, tj, s) = kinematics_and_law::<KEEP_ATTRACTIVE, EQUAL, __m256d>(&a, eq, dt);
+    store3(m, &ka, hist, s);
+    Results { f, ti, tj }
+}
+
+/// Two vectors of queued contacts, `c..c + 4` (all four queued) and `c + 4..c + 4 + m2`, as
+/// [`contact_lanes`] computes each, the two in lockstep ([`super::avx2_wide`]). The histories
+/// are read for both before either is written: the queued entries are distinct, so only
+/// dropped lanes could read a history the first vector writes.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn contact_lanes2<const KEEP_ATTRACTIVE: bool, const EQUAL: bool>(
+    q: &Queue,
+    c: usize,
+    m2: usize,
+    single: &[__m256d; 6],
+    eq: &EqualSpheres<__m256d>,
+    props: &PropTable,
+    inp: &PassInput<'_>,
+    hist: *mut f64,
+) -> (Results, Results) {
+    let (a, ka) = inputs::<EQUAL>(q, c, single, eq, props, inp, hist);
+    let (b, kb) = inputs::<EQUAL>(q, c + LANES, single, eq, props, inp, hist);
+    let ab = Inputs::zip(&a, &b);
+    let dt = <[__m256d; 2]>::splat(_mm256_set1_pd(inp.dt));
+    let (f, ti, tj, s) = kinematics_and_law::<KEEP_ATTRACTIVE, EQUAL, [__m256d; 2]>(&ab, eq, dt);
+    let ((fa, fb), (tia, tib), (tja, tjb), (sa, sb)) =
+        (unzip3(f), unzip3(ti), unzip3(tj), unzip3(s));
+    store3(LANES, &ka, hist, sa);
+    store3(m2, &kb, hist, sb);
+    (
+        Results {
+            f: fa,
+            ti: tia,
+            tj: tja,
+        },
+        Results {
+            f: fb,
+            ti: tib,
+            tj: tjb,
+        },
+    )
+}
+
+/// The contact kinematics of one vector of contacts (or two in lockstep, [`Wide`]), in the
+/// scalar [`crate::laws::ContactKinematics`]'s terms.
 #[derive(Clone, Copy)]
-pub(super) struct Kinematics {
-    pub n: [__m256d; 3],
-    pub delta: __m256d,
-    pub r_eff: __m256d,
-    pub m_eff: __m256d,
-    pub v_rel: [__m256d; 3],
-    pub c_i: __m256d,
-    pub c_j: __m256d,
-    pub wi: [__m256d; 3],
-    pub wj: [__m256d; 3],
+pub(super) struct Kinematics<T = __m256d> {
+    pub n: [T; 3],
+    pub delta: T,
+    pub r_eff: T,
+    pub m_eff: T,
+    pub v_rel: [T; 3],
+    pub c_i: T,
+    pub c_j: T,
+    pub wi: [T; 3],
+    pub wj: [T; 3],
 }
 
 /// [`crate::laws::ContactLaw::contact`] with `HertzMindlin` and `TotalHistory`, operation for
-/// operation, on four contacts: the pair constants `k` (2 E*, 8 G*, 4/3 E*,
-/// -2 sqrt(5/6) beta, sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt`
-/// (s) in; the force on i (N), the torques on i and j (N m) and the new history out.
+/// operation, on four contacts (`T = __m256d`) or eight (two vectors in lockstep, see
+/// [`super::avx2_wide`]): the pair constants `k` (2 E*, 8 G*, 4/3 E*, -2 sqrt(5/6) beta,
+/// sqrt(S_t/S_n), mu), the tangential history `xi0` (m) and the step `dt` (s) in; the force on
+/// i (N), the torques on i and j (N m) and the new history out.
 ///
 /// Always inlined, into the pair kernel and the wall law ([`super::avx2_walls`]): left to the
 /// compiler with two callers it was called instead, passing its twelve result vectors through
@@ -698,12 +748,12 @@ pub(super) struct Kinematics {
 /// # Safety
 /// The CPU must support AVX2.
 #[inline(always)]
-pub(super) unsafe fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
-    kin: &Kinematics,
-    k: &[__m256d; 6],
-    xi0: [__m256d; 3],
-    dt: __m256d,
-) -> ([__m256d; 3], [__m256d; 3], [__m256d; 3], [__m256d; 3]) {
+pub(super) unsafe fn hertz_history_law<const KEEP_ATTRACTIVE: bool, T: Wide>(
+    kin: &Kinematics<T>,
+    k: &[T; 6],
+    xi0: [T; 3],
+    dt: T,
+) -> ([T; 3], [T; 3], [T; 3], [T; 3]) {
     let [two_e, eight_g, four_thirds_e, mtsb, st_over_sn_sqrt, mu] = *k;
     let Kinematics {
         n,
@@ -719,18 +769,18 @@ pub(super) unsafe fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
 
     // ContactLaw::contact: normal part (HertzMindlin::normal)
     let vn = dot(&v_rel, &n);
-    let sqrtval = _mm256_sqrt_pd(mul(r_eff, delta));
-    let sn = mul(two_e, sqrtval);
-    let st = mul(eight_g, sqrtval);
-    let kn = mul(four_thirds_e, sqrtval);
-    let gamma_n = mul(mtsb, _mm256_sqrt_pd(mul(sn, m_eff)));
-    let gamma_t = mul(gamma_n, st_over_sn_sqrt);
-    let fn_elastic = mul(kn, delta);
-    let mut fn_total = sub(fn_elastic, mul(gamma_n, vn));
-    let zero = _mm256_setzero_pd();
+    let sqrtval = r_eff.mul(delta).sqrt();
+    let sn = two_e.mul(sqrtval);
+    let st = eight_g.mul(sqrtval);
+    let kn = four_thirds_e.mul(sqrtval);
+    let gamma_n = mtsb.mul(sn.mul(m_eff).sqrt());
+    let gamma_t = gamma_n.mul(st_over_sn_sqrt);
+    let fn_elastic = kn.mul(delta);
+    let mut fn_total = fn_elastic.sub(gamma_n.mul(vn));
+    let zero = T::splat(_mm256_setzero_pd());
     if !KEEP_ATTRACTIVE {
-        let attractive = _mm256_cmp_pd::<_CMP_LT_OQ>(fn_total, zero);
-        fn_total = _mm256_blendv_pd(fn_total, zero, attractive);
+        let attractive = fn_total.lt(zero);
+        fn_total = fn_total.blend(zero, attractive);
     }
     let mut force = scale3(&n, fn_total);
 
@@ -744,25 +794,20 @@ pub(super) unsafe fn hertz_history_law<const KEEP_ATTRACTIVE: bool>(
     s = sub3(&s, &scale3(&n, dot(&s, &n)));
     let mut ft = scale3(&s, neg(st));
     let ft_shear2 = dot(&ft, &ft);
-    let ft_friction = mul(mu, abs(fn_total));
-    let sliding = _mm256_cmp_pd::<_CMP_GT_OQ>(ft_shear2, mul(ft_friction, ft_friction));
+    let ft_friction = mu.mul(abs(fn_total));
+    let sliding = ft_shear2.gt(ft_friction.mul(ft_friction));
     // sticking: viscous damping
     let ft_stick = sub3(&ft, &scale3(&vtr, gamma_t));
-    if _mm256_movemask_pd(sliding) == 0 {
+    if sliding.none() {
         ft = ft_stick;
     } else {
         // sliding: scale back onto the Coulomb cone (the square root and the division only
-        // when a lane slides); a zero displacement stops the force instead
-        let s_zero = _mm256_and_pd(
-            _mm256_and_pd(
-                _mm256_cmp_pd::<_CMP_EQ_OQ>(s[0], zero),
-                _mm256_cmp_pd::<_CMP_EQ_OQ>(s[1], zero),
-            ),
-            _mm256_cmp_pd::<_CMP_EQ_OQ>(s[2], zero),
-        );
-        let capped = _mm256_andnot_pd(s_zero, sliding);
-        let stopped = _mm256_and_pd(sliding, s_zero);
-        let ratio = div(ft_friction, _mm256_sqrt_pd(ft_shear2));
+        // when a lane slides; for the others they are computed and not taken); a zero
+        // displacement stops the force instead
+        let s_zero = s[0].eq(zero).and(s[1].eq(zero)).and(s[2].eq(zero));
+        let capped = s_zero.andnot(sliding);
+        let stopped = sliding.and(s_zero);
+        let ratio = ft_friction.div(ft_shear2.sqrt());
         let ft_cap = scale3(&ft, ratio);
         let s_cap = scale3(&s, ratio);
         ft = blend3(&ft_stick, &ft_cap, sliding);

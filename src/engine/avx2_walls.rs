@@ -100,7 +100,8 @@ pub unsafe fn hertz_history_walls<const KEEP_ATTRACTIVE: bool>(
         let normal = [load(&q.normal[0]), load(&q.normal[1]), load(&q.normal[2])];
         let kin = wall_kinematics(normal, load(&q.delta), ri, mi, &idx, inp);
         let xi0 = [load(&q.hist[0]), load(&q.hist[1]), load(&q.hist[2])];
-        let (force, torque, _, hist) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
+        let (force, torque, _, hist) =
+            hertz_history_law::<KEEP_ATTRACTIVE, __m256d>(&kin, &k, xi0, dt);
         let store = |v: &mut [f64], x: __m256d| _mm256_storeu_pd(v[s..s + LANES].as_mut_ptr(), x);
         for a in 0..3 {
             store(&mut q.hist[a], hist[a]);
@@ -185,7 +186,7 @@ pub unsafe fn hertz_history_slots<const KEEP_ATTRACTIVE: bool, H>(
         let delta = _mm256_sub_pd(ri, d);
         let kin = wall_kinematics(normal, delta, ri, mi, &idx, inp);
         let xi0 = load3(&own, hist);
-        let (f, t, _, xi) = hertz_history_law::<KEEP_ATTRACTIVE>(&kin, &k, xi0, dt);
+        let (f, t, _, xi) = hertz_history_law::<KEEP_ATTRACTIVE, __m256d>(&kin, &k, xi0, dt);
         let (f, t, xi, delta) = (f.map(lanes), t.map(lanes), xi.map(lanes), lanes(delta));
         for l in 0..LANES.min(n - s) {
             let (k, i) = (s + l, idx[l] as usize - lo);

@@ -10,6 +10,8 @@ pub mod avx2_scan; // performance issue: the list rebuild's distance test with A
 #[cfg(target_arch = "x86_64")]
 pub mod avx2_walls; // performance issue: the wall contact law with AVX2
 #[cfg(target_arch = "x86_64")]
+mod avx2_wide; // performance issue: the AVX2 law on one vector or two in lockstep
+#[cfg(target_arch = "x86_64")]
 pub mod avx512_kick; // performance issue: the vector kicks and drift
 #[cfg(target_arch = "x86_64")]
 pub mod avx512_pairs; // performance issue: the vector pair kernel
