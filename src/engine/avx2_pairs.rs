@@ -51,6 +51,8 @@ pub(super) const LANES: usize = 4;
 const QUEUE: usize = 64;
 /// Room for one more vector of entries past a full queue (and for a second vector's reads).
 const QUEUE_CAP: usize = QUEUE + 2 * LANES;
+// the rounds take whole pairs of vectors from a full queue
+const _: () = assert!(QUEUE.is_multiple_of(2 * LANES));
 
 /// f64 stride of [`PairProps`] in the property table, for gathers.
 const PROPS_STRIDE: usize = core::mem::size_of::<PairProps>() / 8;
@@ -63,6 +65,19 @@ struct Queue {
     j: [i32; QUEUE_CAP],
     k: [i32; QUEUE_CAP],
     d: [[f64; QUEUE_CAP]; 3],
+}
+
+impl Queue {
+    /// Moves the entries `from..to` to the front, the queue's only entries.
+    fn carry(&mut self, from: usize, to: usize) {
+        self.i.copy_within(from..to, 0);
+        self.j.copy_within(from..to, 0);
+        self.k.copy_within(from..to, 0);
+        for d in &mut self.d {
+            d.copy_within(from..to, 0);
+        }
+        self.len = to - from;
+    }
 }
 
 /// For each 4-bit mask, the 32-bit lane indices that move the selected lanes to the front (in
@@ -195,10 +210,14 @@ unsafe fn pairs<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: boo
             scan_vector::<EQUAL>(&mut q, inp, eq, pos, hist, k - hist_base, m, ia, ja);
         }
         if q.len >= QUEUE {
+            // whole pairs of vectors now; the rest (at most three, QUEUE being a multiple of
+            // eight) waits at the queue's front for the next round, still in queue order
+            let len = q.len;
+            q.len = len - len % (2 * LANES);
             evaluate::<KEEP_ATTRACTIVE, SPILL, EQUAL>(
                 &q, &single, eq, props, inp, hist, &mut sums, out, hi,
             );
-            q.len = 0;
+            q.carry(q.len, len);
         }
         k += LANES;
     }
