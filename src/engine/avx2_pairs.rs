@@ -330,8 +330,9 @@ unsafe fn evaluate<const KEEP_ATTRACTIVE: bool, const SPILL: bool, const EQUAL: 
         "a queued pair outside the pass's particles and spill"
     );
     // two vectors per round, their laws in lockstep (see [`contact_lanes2`]), the forces
-    // still added in queue order; measured against three vectors per round one after the
-    // other: +5–9% on the discharge, 0–5% on the settle (two pairs per round: +8%, -2%)
+    // still added in queue order; with whole pairs from a full queue (`pairs`), against three
+    // vectors per round one after the other: about +3% on the settle, +5–9% on the discharge
+    // (two pairs per round measured slower than one, `reports/performance.md`)
     let mut c = 0;
     while c < q.len {
         let m = (q.len - c).min(LANES);

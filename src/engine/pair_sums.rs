@@ -3,8 +3,9 @@
 //! record on the stack and are added one contact at a time in queue order, which is the
 //! scalar loop's order, so that the sums, and with them the bits, are the scalar loop's. The
 //! AVX2 kernel adds them, in the same order, to a [`SumRecord`] per particle instead: two
-//! vector additions per particle and contact instead of six scalar ones (+2–8% on the
-//! discharge in alternation, `reports/performance.md`).
+//! vector additions per particle and contact instead of six scalar ones (about −1 to +4% on
+//! the discharge in alternation, once the alternation's own offset is taken off,
+//! `reports/performance.md`).
 
 use super::force_pass::{PassInput, PassOutput};
 use glam::DVec3;
