@@ -380,3 +380,35 @@ fn two_threads_are_timed_against_one_in_alternation() {
         "one thread on the scalar kernel has no ratio of its own"
     );
 }
+
+/// `--control` times the fastest one-thread world against an identical one in alternation: a
+/// row of its own whose ratio columns and blocks note read what the alternation gives with
+/// nothing to tell apart, and the command line in the header names the flag.
+#[test]
+fn a_control_times_the_step_against_an_identical_world() {
+    let r = bench(&[
+        "--sizes",
+        "300",
+        "--steps",
+        "1600",
+        "--settle",
+        "0.01",
+        "--kernels",
+        "scalar",
+        "--peers",
+        "",
+        "--control",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let out = String::from_utf8_lossy(&r.stdout);
+    assert!(out.contains(" --control` ("), "{out}");
+    let engine = "native (1 thread, scalar, control: against an identical world)";
+    let cells = row(&out, engine);
+    for col in [5, 6, 7, 8] {
+        positive(cells[col]);
+    }
+    for (mean, lo, hi, blocks) in blocks_note(&out, engine, 300) {
+        assert!(lo <= mean && mean <= hi && mean > 0.0, "{out}");
+        assert_eq!(blocks, 4.0, "{out}");
+    }
+}

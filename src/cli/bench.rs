@@ -59,6 +59,11 @@ pub struct BenchArgs {
     /// in this many rounds, the order alternating, for the ratio's spread (1: no rounds)
     #[arg(long, default_value_t = 1)]
     pub rounds: u32,
+    /// Also time the fastest native kernel (1 thread) against an identical world in
+    /// alternation, the two not trading roles (as two kernels cannot): what the alternated
+    /// ratios read with nothing to tell apart (their offset and scatter)
+    #[arg(long)]
+    pub control: bool,
     /// Write the table as Markdown here
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -78,6 +83,9 @@ struct NativeTimes {
     /// One thread, vector kernel with the scalar one also asked for: (this kernel, scalar),
     /// timed in alternation.
     against_scalar: Option<Alternation>,
+    /// One thread: (this world, an identical one) timed in alternation, the control of the
+    /// alternated ratios.
+    control: Option<Alternation>,
     /// Two threads: (two threads, one thread) of the same kernel, timed in alternation on
     /// wall time.
     against_one_thread: Option<Alternation>,
@@ -265,6 +273,8 @@ struct NativeJob<'a> {
     kernel: PairKernel,
     with_compiled_out: bool,
     against_scalar: bool,
+    /// One thread: also time the step against an identical world in alternation.
+    control: bool,
     /// Two threads: also time them against one thread of the same kernel in alternation.
     against_one_thread: bool,
     /// One thread: also time this size against a smaller one, its setup and settled packing,
@@ -476,6 +486,13 @@ impl<'a> WithLaw for NativeJob<'a> {
             )?),
             false => None,
         };
+        let control = match self.control {
+            true => Some(alternating(
+                same_size(self.kernel, false),
+                Clock::ThreadCpu,
+            )?),
+            false => None,
+        };
         let against_one_thread = match self.against_one_thread {
             true => Some(alternating(same_size(self.kernel, false), Clock::Wall)?),
             false => None,
@@ -498,6 +515,7 @@ impl<'a> WithLaw for NativeJob<'a> {
             },
             compiled_out,
             against_scalar,
+            control,
             against_one_thread,
             against_smaller,
             peak_rss: rss,
@@ -832,6 +850,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     kernel,
                     with_compiled_out: fastest_one_thread,
                     against_scalar,
+                    control: fastest_one_thread && a.control,
                     against_one_thread: threads > 1,
                     against_smaller,
                     packed: packed.take(),
@@ -851,25 +870,34 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     round_trip_ns: nt.round_trip_ns,
                     against_smaller: nt.against_smaller,
                 });
+                let second_world = |engine: String, alt: Alternation| Row {
+                    n,
+                    radius: setup.r_max,
+                    dt: setup.dt,
+                    engine,
+                    t: Some(alt.b),
+                    wall: None,
+                    ratio_pair: Some(alt),
+                    peak_rss_per_particle: None,
+                    native: None,
+                    peer: None,
+                    peer_runs: None,
+                    round_trip_ns: None,
+                    against_smaller: None,
+                };
                 if let Some(alt) = nt.compiled_out {
-                    rows.push(Row {
-                        n,
-                        radius: setup.r_max,
-                        dt: setup.dt,
-                        engine: format!(
-                            "native (1 thread, {}, optional effect stages compiled out)",
-                            kernel.name()
-                        ),
-                        t: Some(alt.b),
-                        wall: None,
-                        ratio_pair: Some(alt),
-                        peak_rss_per_particle: None,
-                        native: None,
-                        peer: None,
-                        peer_runs: None,
-                        round_trip_ns: None,
-                        against_smaller: None,
-                    });
+                    let what = "optional effect stages compiled out";
+                    rows.push(second_world(
+                        format!("native (1 thread, {}, {what})", kernel.name()),
+                        alt,
+                    ));
+                }
+                if let Some(alt) = nt.control {
+                    let what = "control: against an identical world";
+                    rows.push(second_world(
+                        format!("native (1 thread, {}, {what})", kernel.name()),
+                        alt,
+                    ));
                 }
                 packed = Some(nt.packed);
             }
@@ -938,6 +966,7 @@ pub fn bench(a: BenchArgs) -> Result<i32> {
                     kernel,
                     with_compiled_out: false,
                     against_scalar: false,
+                    control: false,
                     against_one_thread: false,
                     against_smaller: None,
                     packed: Some(packed),
@@ -993,7 +1022,7 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
             String::new()
         } else {
             format!(" --rounds {}", a.rounds)
-        }
+        } + if a.control { " --control" } else { "" }
     );
     let _ = writeln!(
         s,
@@ -1001,7 +1030,10 @@ fn table(a: &BenchArgs, rows: &[Row]) -> String {
          native engine's calling thread, the peer's process). Ratios: for a peer, the fastest \
          native 1-thread row / the peer; for the native vector kernel, its speed over the scalar \
          kernel's (the two give identical bits); for the row with the optional effect stages \
-         compiled out, the full step's fraction of that speed; for 2 native threads, their \
+         compiled out, the full step's fraction of that speed; for the control row, the step's \
+         speed over that of an identical world, the two not trading roles as two kernels \
+         cannot (what such a ratio reads with nothing to tell apart: its offset and \
+         scatter); for 2 native threads, their \
          speed over 1 thread of the same kernel, on wall time. These ratios are timed on two \
          worlds from the same packing in alternating chunks of 100 steps (for the compiled-out \
          ratio the worlds trade roles every two pairs of chunks and must end with the same \

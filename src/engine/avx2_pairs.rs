@@ -26,7 +26,7 @@
 //! touching entries are compressed by a permutation from a 16-entry table (AVX2 has no
 //! compress); the histories of the four entries, contiguous, are cleared for the entries that
 //! do not touch by clearing the bits of three whole vectors; the law runs on two vectors of
-//! queued contacts in lockstep ([`super::avx2_wide`]), so that their chains of square roots
+//! queued contacts in lockstep (module `avx2_wide`), so that their chains of square roots
 //! overlap.
 
 #![cfg(target_arch = "x86_64")]
