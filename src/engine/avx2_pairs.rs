@@ -258,9 +258,9 @@ unsafe fn scan_vector<const EQUAL: bool>(
         )
     };
     let d = sub3(&xi, &xj);
-    let rs = add(ri, rj);
+    let rs = ri.add(rj);
     let in_range = (1u32 << m) - 1;
-    let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), mul(rs, rs));
+    let touching = _mm256_cmp_pd::<_CMP_NGE_UQ>(dot(&d, &d), rs.mul(rs));
     let touch = _mm256_movemask_pd(touching) as u32 & in_range;
     // not touching: a new contact starts without history (LIGGGHTS)
     let h = hist.add(3 * k_rel);
@@ -414,7 +414,7 @@ unsafe fn add_sums<const SPILL: bool>(
 ) {
     let (f, ti, tj) = (rows4(&r.f), rows4(&r.ti), rows4(&r.tj));
     let (lo, base) = (out.lo, sums.as_mut_ptr());
-    let add_to = |p: *mut f64, v: __m256d| _mm256_store_pd(p, add(_mm256_load_pd(p), v));
+    let add_to = |p: *mut f64, v: __m256d| _mm256_store_pd(p, _mm256_load_pd(p).add(v));
     for l in 0..LANES {
         if l >= m {
             break;
@@ -436,7 +436,7 @@ unsafe fn add_sums<const SPILL: bool>(
         } else {
             let sj = base.add(j - lo);
             let fj = (*sj).f.as_mut_ptr();
-            _mm256_store_pd(fj, sub(_mm256_load_pd(fj), f[l]));
+            _mm256_store_pd(fj, _mm256_load_pd(fj).sub(f[l]));
             add_to((*sj).t.as_mut_ptr(), tj[l]);
         }
     }
@@ -495,22 +495,6 @@ unsafe fn store3(m: usize, idx: &[i32; LANES], v: *mut f64, s: [__m256d; 3]) {
         _mm_storeu_pd(p, _mm256_castpd256_pd128(*r));
         _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(*r));
     }
-}
-
-#[inline]
-#[target_feature(enable = "avx2")]
-fn add(a: __m256d, b: __m256d) -> __m256d {
-    _mm256_add_pd(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn sub(a: __m256d, b: __m256d) -> __m256d {
-    _mm256_sub_pd(a, b)
-}
-#[inline]
-#[target_feature(enable = "avx2")]
-fn mul(a: __m256d, b: __m256d) -> __m256d {
-    _mm256_mul_pd(a, b)
 }
 
 /// What the law reads of one vector of queued contacts, before the kinematics: the separations
@@ -612,10 +596,10 @@ unsafe fn inputs<const EQUAL: bool>(
         let g = field(core::mem::offset_of!(PairProps, g_star));
         let beta = field(core::mem::offset_of!(PairProps, beta));
         [
-            mul(_mm256_set1_pd(2.0), e),
-            mul(_mm256_set1_pd(8.0), g),
-            mul(_mm256_set1_pd(4.0 / 3.0), e),
-            mul(_mm256_set1_pd(-2.0 * SQRT_5_6), beta),
+            _mm256_set1_pd(2.0).mul(e),
+            _mm256_set1_pd(8.0).mul(g),
+            _mm256_set1_pd(4.0 / 3.0).mul(e),
+            _mm256_set1_pd(-2.0 * SQRT_5_6).mul(beta),
             field(core::mem::offset_of!(PairProps, st_over_sn_sqrt)),
             field(core::mem::offset_of!(PairProps, mu)),
         ]
